@@ -1,0 +1,75 @@
+//! `reconf-cli`: the command-line front end of reconf.
+//!
+//! Data goes to stdout (`--format table|json|csv`), progress and errors to stderr.
+//! Angles are degrees and lengths millimetres at this interface (the flag names say so);
+//! everything inside the library crates is SI and radians.
+//!
+//! Exit codes: 0 success, 1 runtime failure (I/O, solver did not converge),
+//! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr).
+
+mod bistable;
+mod output;
+mod plot;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Exit codes documented in `--help` and the README.
+pub mod exit {
+    pub const RUNTIME: u8 = 1;
+    pub const INVALID_INPUT: u8 = 2;
+    pub const INFEASIBLE: u8 = 3;
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "reconf-cli",
+    version,
+    about = "Design, solve and drive modular reconfigurable robots (origami and tunable bistable modules).",
+    after_help = "Units: angles in degrees (*_deg), lengths in millimetres (*_mm), energies in millijoules (*_mj) at this interface.\nExit codes: 0 ok, 1 runtime failure, 2 invalid input, 3 infeasible target."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    // -- command variants: bistable module (chapter 3) --
+    /// Bistable module: class, resting angles, peak and barriers at one tuning.
+    ForwardEl(bistable::ForwardArgs),
+    /// Bistable module: tuning (theta_in, L_c) for desired resting angles or barriers.
+    InverseEl(bistable::InverseArgs),
+    /// Bistable module: SB / AB / MS over the tuning box and the exact boundary.
+    PhaseDiagram(bistable::PhaseArgs),
+    /// Bistable module: feasible regions of resting angles and barriers (curves 1-8).
+    FeasibleRegion(bistable::FeasibleArgs),
+    /// Two bistable modules in series: which one transitions first.
+    ArmSequence(bistable::ArmArgs),
+    /// Bistable module: fit parameters to observations by least squares.
+    Calibrate(bistable::CalibrateArgs),
+    /// Run the main job on the built-in thesis prototype and write plots.
+    Demo(bistable::DemoArgs),
+    // -- command variants: origami module (chapter 2/4) --
+    // -- command variants: hardware link --
+}
+
+fn main() -> ExitCode {
+    output::reset_sigpipe();
+    let cli = Cli::parse();
+    let result: anyhow::Result<()> = match cli.command {
+        // -- dispatch: bistable --
+        Command::ForwardEl(args) => bistable::forward(args),
+        Command::InverseEl(args) => bistable::inverse(args),
+        Command::PhaseDiagram(args) => bistable::phase_diagram(args),
+        Command::FeasibleRegion(args) => bistable::feasible_region(args),
+        Command::ArmSequence(args) => bistable::arm_sequence(args),
+        Command::Calibrate(args) => bistable::calibrate(args),
+        Command::Demo(args) => bistable::demo(args),
+        // -- dispatch: origami --
+        // -- dispatch: hardware --
+    };
+    output::finish(result)
+}

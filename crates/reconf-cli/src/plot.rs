@@ -1,0 +1,183 @@
+//! SVG plots of the bistable module's energy landscape, phase diagram and feasible regions.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use plotters::prelude::*;
+use reconf_bistable::feasible::FeasibleRegions;
+use reconf_bistable::forward::{Class, Equilibria, Kind};
+use reconf_bistable::phase::{BoundaryPoint, PhaseGrid, linspace};
+use reconf_bistable::units::{j_to_mj, m_to_mm, rad_to_deg};
+use reconf_bistable::{BistableModule, EnergyLandscape};
+
+fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("plotting failed: {e}")
+}
+
+fn ensure_parent(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    Ok(())
+}
+
+/// Points of one plotted line, (x, y) in plot units.
+type Polyline = Vec<(f64, f64)>;
+
+const PALETTE: [RGBColor; 6] = [BLACK, RED, BLUE, GREEN, MAGENTA, CYAN];
+
+/// U(theta) (total, beam + tube, spring) for each solution, stationary points marked.
+pub fn landscape(path: &Path, module: &BistableModule, solutions: &[Equilibria]) -> Result<()> {
+    ensure_parent(path)?;
+    let thetas: Vec<f64> = linspace(module.bend_min, module.bend_max, 641).collect();
+    let curves: Vec<(Polyline, Polyline)> = solutions
+        .iter()
+        .map(|eq| {
+            let land = EnergyLandscape::new(*module, eq.tuning);
+            let total = thetas.iter().map(|&t| (rad_to_deg(t), j_to_mj(land.energy(t)))).collect();
+            let spring = thetas.iter().map(|&t| (rad_to_deg(t), j_to_mj(land.at(t).spring_energy))).collect();
+            (total, spring)
+        })
+        .collect();
+    let y_max = curves.iter().flat_map(|(t, _)| t.iter().map(|p| p.1)).fold(1.0, f64::max) * 1.05;
+    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Energy landscape U(theta)", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(rad_to_deg(module.bend_min)..rad_to_deg(module.bend_max), 0.0..y_max)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc("bending angle theta (deg)").y_desc("strain energy (mJ)").draw().map_err(err)?;
+    for (k, (eq, (total, spring))) in solutions.iter().zip(&curves).enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let label = format!(
+            "theta_in = {:.1} deg, L_c = {:.1} mm ({})",
+            rad_to_deg(eq.tuning.theta_in),
+            m_to_mm(eq.tuning.l_c),
+            eq.class.code()
+        );
+        chart
+            .draw_series(LineSeries::new(total.iter().copied(), color.stroke_width(2)))
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        chart.draw_series(LineSeries::new(spring.iter().copied(), color.mix(0.4))).map_err(err)?;
+        chart
+            .draw_series(eq.stationary().iter().map(|p| {
+                let at = (rad_to_deg(p.theta), j_to_mj(p.energy));
+                match p.kind {
+                    Kind::Minimum => {
+                        Rectangle::new([(at.0 - 2.0, at.1 - 1.0), (at.0 + 2.0, at.1 + 1.0)], color.filled()).into_dyn()
+                    }
+                    _ => Circle::new(at, 4, color.filled()).into_dyn(),
+                }
+            }))
+            .map_err(err)?;
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The classified grid as coloured cells with the exact boundary on top (Fig. 3.4).
+pub fn phase(path: &Path, module: &BistableModule, grid: &PhaseGrid, boundary: &[BoundaryPoint]) -> Result<()> {
+    ensure_parent(path)?;
+    let b = module.tuning_box;
+    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (t0, t1) = (rad_to_deg(b.theta_in_min), rad_to_deg(b.theta_in_max));
+    let (l0, l1) = (m_to_mm(b.l_c_min), m_to_mm(b.l_c_max));
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Phase diagram: SB (black line), AB (blue), MS (grey)", ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(t0..t1, l0..l1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc("theta_in (deg)").y_desc("L_c (mm)").draw().map_err(err)?;
+    let nt = grid.theta_in.len();
+    let dt = (t1 - t0) / (nt.max(2) - 1) as f64;
+    let dl = (l1 - l0) / (grid.l_c.len().max(2) - 1) as f64;
+    let color = |c: Class| match c {
+        Class::SymmetricBistable => BLACK.mix(0.9),
+        Class::AsymmetricBistable => RGBColor(120, 160, 230).mix(1.0),
+        Class::Monostable => RGBColor(220, 220, 220).mix(1.0),
+        _ => RED.mix(1.0),
+    };
+    chart
+        .draw_series(grid.l_c.iter().enumerate().flat_map(|(j, &lc)| {
+            grid.theta_in.iter().enumerate().map(move |(i, &t)| {
+                let (x, y) = (rad_to_deg(t), m_to_mm(lc));
+                Rectangle::new(
+                    [(x - dt / 2.0, y - dl / 2.0), (x + dt / 2.0, y + dl / 2.0)],
+                    color(grid.class_at(i, j)).filled(),
+                )
+            })
+        }))
+        .map_err(err)?;
+    for sign in [-1.0, 1.0] {
+        chart
+            .draw_series(LineSeries::new(
+                boundary.iter().map(|p| (sign * rad_to_deg(p.theta_in_abs), m_to_mm(p.l_c))),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(err)?;
+    }
+    let threshold = boundary.last().map_or(l0, |p| m_to_mm(p.l_c));
+    chart.draw_series(LineSeries::new([(0.0, l0), (0.0, threshold)], BLACK.stroke_width(3))).map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Fig. 3.7: resting-angle region (left) and barrier region (right), curves 1-6.
+pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
+    ensure_parent(path)?;
+    let root = SVGBackend::new(path, (1200, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (left, right) = root.split_horizontally(600);
+    let bistable: Vec<_> = regions.curves.iter().filter(|c| c.id <= 6).collect();
+    let angles: Vec<Vec<(f64, f64)>> = bistable
+        .iter()
+        .map(|c| c.points.iter().filter_map(|p| Some((rad_to_deg(p.theta_l?), rad_to_deg(p.theta_r?)))).collect())
+        .collect();
+    let energies: Vec<Vec<(f64, f64)>> = bistable
+        .iter()
+        .map(|c| c.points.iter().filter_map(|p| Some((j_to_mj(p.barrier_left?), j_to_mj(p.barrier_right?)))).collect())
+        .collect();
+    let bounds = |sets: &[Vec<(f64, f64)>]| {
+        sets.iter().flatten().fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |acc, &(x, y)| {
+            (acc.0.min(x), acc.1.max(x), acc.2.min(y), acc.3.max(y))
+        })
+    };
+    for (area, sets, title, xd, yd) in [
+        (&left, &angles, "Feasible resting angles", "theta_l (deg)", "theta_r (deg)"),
+        (&right, &energies, "Feasible energy barriers", "E_l (mJ)", "E_r (mJ)"),
+    ] {
+        let (x0, x1, y0, y1) = bounds(sets);
+        if x0 > x1 {
+            continue;
+        }
+        let pad = |a: f64, b: f64| ((b - a) * 0.05).max(1.0);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(x0 - pad(x0, x1)..x1 + pad(x0, x1), y0 - pad(y0, y1)..y1 + pad(y0, y1))
+            .map_err(err)?;
+        chart.configure_mesh().x_desc(xd).y_desc(yd).draw().map_err(err)?;
+        for (k, (curve, pts)) in bistable.iter().zip(sets.iter()).enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+                .map_err(err)?
+                .label(format!("({}) {}", curve.id, curve.description))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
