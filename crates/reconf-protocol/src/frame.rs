@@ -53,9 +53,8 @@ impl core::fmt::Display for FrameError {
 pub fn encode<M: Serialize>(message: &M, out: &mut [u8]) -> Result<usize, FrameError> {
     let mut raw = [0u8; MAX_RAW_LEN];
     raw[0] = PROTOCOL_VERSION;
-    let body_len = postcard::to_slice(message, &mut raw[1..MAX_RAW_LEN - CRC_LEN])
-        .map_err(|_| FrameError::TooLarge)?
-        .len();
+    let body_len =
+        postcard::to_slice(message, &mut raw[1..MAX_RAW_LEN - CRC_LEN]).map_err(|_| FrameError::TooLarge)?.len();
     let crc_at = 1 + body_len;
     let crc = CRC32C.checksum(&raw[..crc_at]);
     raw[crc_at..crc_at + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
@@ -68,9 +67,7 @@ pub fn encode<M: Serialize>(message: &M, out: &mut [u8]) -> Result<usize, FrameE
 }
 
 /// [`encode`] into a fresh array; returns the array and the frame length.
-pub fn encode_to_array<M: Serialize>(
-    message: &M,
-) -> Result<([u8; MAX_FRAME_LEN], usize), FrameError> {
+pub fn encode_to_array<M: Serialize>(message: &M) -> Result<([u8; MAX_FRAME_LEN], usize), FrameError> {
     let mut out = [0u8; MAX_FRAME_LEN];
     let n = encode(message, &mut out)?;
     Ok((out, n))
@@ -113,13 +110,7 @@ impl<M> core::fmt::Debug for FrameDecoder<M> {
 
 impl<M> Default for FrameDecoder<M> {
     fn default() -> Self {
-        Self {
-            buf: [0; ENCODED_MAX],
-            len: 0,
-            overflowed: false,
-            stats: DecoderStats::default(),
-            _message: PhantomData,
-        }
+        Self { buf: [0; ENCODED_MAX], len: 0, overflowed: false, stats: DecoderStats::default(), _message: PhantomData }
     }
 }
 
@@ -200,23 +191,13 @@ mod tests {
     use super::*;
     use crate::{Command, DeviceMessage, Request};
 
-    fn feed<M: DeserializeOwned>(
-        dec: &mut FrameDecoder<M>,
-        bytes: &[u8],
-    ) -> Vec<Result<M, FrameError>> {
+    fn feed<M: DeserializeOwned>(dec: &mut FrameDecoder<M>, bytes: &[u8]) -> Vec<Result<M, FrameError>> {
         bytes.iter().filter_map(|&b| dec.push(b)).collect()
     }
 
     #[test]
     fn request_round_trip() {
-        let req = Request {
-            seq: 7,
-            command: Command::MotorMove {
-                channel: 2,
-                position_m: 0.012,
-                speed_m_s: 0.0186,
-            },
-        };
+        let req = Request { seq: 7, command: Command::MotorMove { channel: 2, position_m: 0.012, speed_m_s: 0.0186 } };
         let (buf, n) = encode_to_array(&req).expect("fits");
         assert_eq!(buf[0], 0);
         assert_eq!(buf[n - 1], 0);
@@ -227,10 +208,7 @@ mod tests {
 
     #[test]
     fn wrong_type_and_version_and_crc_are_counted() {
-        let req = Request {
-            seq: 1,
-            command: Command::Heartbeat,
-        };
+        let req = Request { seq: 1, command: Command::Heartbeat };
         let (mut buf, n) = encode_to_array(&req).expect("fits");
         let mut dec = FrameDecoder::<DeviceMessage>::default();
         // A Request's bytes are no valid DeviceMessage of the same length.
@@ -258,12 +236,7 @@ mod tests {
         let k = cobs::encode(&raw[..6], &mut enc[1..]).expect("room");
         let mut dec = FrameDecoder::<Request>::default();
         let out = feed(&mut dec, &enc[..k + 2]);
-        assert_eq!(
-            out,
-            vec![Err(FrameError::Version {
-                found: PROTOCOL_VERSION + 1
-            })]
-        );
+        assert_eq!(out, vec![Err(FrameError::Version { found: PROTOCOL_VERSION + 1 })]);
     }
 
     #[test]
@@ -271,16 +244,10 @@ mod tests {
         let mut dec = FrameDecoder::<Request>::default();
         let junk = [0x55u8; MAX_FRAME_LEN * 2];
         assert!(feed(&mut dec, &junk).is_empty());
-        let req = Request {
-            seq: 9,
-            command: Command::Arm,
-        };
+        let req = Request { seq: 9, command: Command::Arm };
         let (buf, n) = encode_to_array(&req).expect("fits");
         // The frame's leading delimiter ends the overlong junk.
-        assert_eq!(
-            feed(&mut dec, &buf[..n]),
-            vec![Err(FrameError::Overflow), Ok(req)]
-        );
+        assert_eq!(feed(&mut dec, &buf[..n]), vec![Err(FrameError::Overflow), Ok(req)]);
         assert_eq!(dec.stats().overflows, 1);
     }
 }

@@ -139,10 +139,7 @@ pub struct TuneParams {
 }
 
 /// Messages from the controller.
-#[allow(
-    clippy::large_enum_variant,
-    reason = "no_std: no Box; messages are Copy and live on the stack briefly"
-)]
+#[allow(clippy::large_enum_variant, reason = "no_std: no Box; messages are Copy and live on the stack briefly")]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum DeviceMessage {
     /// Answer to a [`Request`].
@@ -161,10 +158,7 @@ pub struct Reply {
 }
 
 /// Successful outcomes.
-#[allow(
-    clippy::large_enum_variant,
-    reason = "no_std: no Box; messages are Copy and live on the stack briefly"
-)]
+#[allow(clippy::large_enum_variant, reason = "no_std: no Box; messages are Copy and live on the stack briefly")]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum ReplyData {
     /// Accepted and applied.

@@ -18,33 +18,15 @@ fn command() -> impl Strategy<Value = Command> {
         Just(Command::Status),
         Just(Command::Abort),
         any::<u8>().prop_map(|channel| Command::MotorStop { channel }),
-        (any::<u8>(), finite(), finite()).prop_map(|(channel, position_m, speed_m_s)| {
-            Command::MotorMove {
-                channel,
-                position_m,
-                speed_m_s,
-            }
-        }),
+        (any::<u8>(), finite(), finite())
+            .prop_map(|(channel, position_m, speed_m_s)| { Command::MotorMove { channel, position_m, speed_m_s } }),
         (
             any::<u8>(),
-            prop_oneof![
-                Just(HeaterMode::Off),
-                Just(HeaterMode::Soften),
-                Just(HeaterMode::Hold)
-            ],
+            prop_oneof![Just(HeaterMode::Off), Just(HeaterMode::Soften), Just(HeaterMode::Hold)],
             any::<u32>()
         )
-            .prop_map(|(channel, mode, lease_ms)| Command::Heater {
-                channel,
-                mode,
-                lease_ms
-            }),
-        (
-            prop_oneof![Just(Gait::Walk), Just(Gait::Crawl), Just(Gait::Inch)],
-            any::<u16>(),
-            finite(),
-            finite()
-        )
+            .prop_map(|(channel, mode, lease_ms)| Command::Heater { channel, mode, lease_ms }),
+        (prop_oneof![Just(Gait::Walk), Just(Gait::Crawl), Just(Gait::Inch)], any::<u16>(), finite(), finite())
             .prop_map(|(gait, cycles, displacement_m, speed_m_s)| Command::Gait {
                 gait,
                 cycles,
@@ -53,13 +35,7 @@ fn command() -> impl Strategy<Value = Command> {
             }),
         (finite(), finite(), any::<u8>(), finite(), finite()).prop_map(
             |(theta_in_rad, lc_m, heater_channel, heat_s, hold_s)| {
-                Command::TuneBistable(TuneParams {
-                    theta_in_rad,
-                    lc_m,
-                    heater_channel,
-                    heat_s,
-                    hold_s,
-                })
+                Command::TuneBistable(TuneParams { theta_in_rad, lc_m, heater_channel, heat_s, hold_s })
             }
         ),
     ]
@@ -70,15 +46,8 @@ fn request() -> impl Strategy<Value = Request> {
 }
 
 fn telemetry() -> impl Strategy<Value = Telemetry> {
-    (
-        any::<u32>(),
-        any::<u32>(),
-        any::<bool>(),
-        any::<u8>(),
-        finite(),
-        proptest::option::of(finite()),
-    )
-        .prop_map(|(seq, uptime_ms, armed, ch, x, temp)| {
+    (any::<u32>(), any::<u32>(), any::<bool>(), any::<u8>(), finite(), proptest::option::of(finite())).prop_map(
+        |(seq, uptime_ms, armed, ch, x, temp)| {
             let motor = MotorTelemetry {
                 position_m: x,
                 speed_m_s: -x,
@@ -98,41 +67,25 @@ fn telemetry() -> impl Strategy<Value = Telemetry> {
                 seq,
                 uptime_ms,
                 armed,
-                fault: if armed {
-                    None
-                } else {
-                    Some(Fault::MotorStall { channel: ch })
-                },
+                fault: if armed { None } else { Some(Fault::MotorStall { channel: ch }) },
                 motors: [motor; N_MOTORS],
                 heaters: [heater; N_HEATERS],
-                sequencer: SequencerState::Gait {
-                    gait: Gait::Inch,
-                    cycle: 3,
-                    phase: ch,
-                },
+                sequencer: SequencerState::Gait { gait: Gait::Inch, cycle: 3, phase: ch },
                 rx_frames: seq,
                 rx_bad_frames: uptime_ms,
             }
-        })
+        },
+    )
 }
 
 fn device_message() -> impl Strategy<Value = DeviceMessage> {
     prop_oneof![
         telemetry().prop_map(DeviceMessage::Telemetry),
         (any::<u16>(), telemetry(), any::<u32>()).prop_map(|(ack, telemetry, host_silence_ms)| {
-            DeviceMessage::Reply(Reply {
-                ack,
-                result: Ok(ReplyData::Status(Status {
-                    telemetry,
-                    host_silence_ms,
-                })),
-            })
+            DeviceMessage::Reply(Reply { ack, result: Ok(ReplyData::Status(Status { telemetry, host_silence_ms })) })
         }),
         (any::<u16>(), any::<u32>()).prop_map(|(ack, remaining_ms)| {
-            DeviceMessage::Reply(Reply {
-                ack,
-                result: Err(CommandError::CoolingDown { remaining_ms }),
-            })
+            DeviceMessage::Reply(Reply { ack, result: Err(CommandError::CoolingDown { remaining_ms }) })
         }),
     ]
 }
@@ -239,20 +192,13 @@ fn worst_case_telemetry_fits() {
         fault: Some(Fault::ThermalRunaway { channel: u8::MAX }),
         motors: [motor; N_MOTORS],
         heaters: [heater; N_HEATERS],
-        sequencer: SequencerState::Gait {
-            gait: Gait::Walk,
-            cycle: u16::MAX,
-            phase: u8::MAX,
-        },
+        sequencer: SequencerState::Gait { gait: Gait::Walk, cycle: u16::MAX, phase: u8::MAX },
         rx_frames: u32::MAX,
         rx_bad_frames: u32::MAX,
     };
     let msg = DeviceMessage::Reply(Reply {
         ack: u16::MAX,
-        result: Ok(ReplyData::Status(Status {
-            telemetry,
-            host_silence_ms: u32::MAX,
-        })),
+        result: Ok(ReplyData::Status(Status { telemetry, host_silence_ms: u32::MAX })),
     });
     assert!(encode_to_array(&msg).is_ok());
 }

@@ -1,0 +1,340 @@
+//! The controller: motor and heater channels, the host watchdog and the sequencer behind the
+//! protocol's commands. The firmware calls [`Controller::handle`] for each valid frame and
+//! [`Controller::tick`] once per control period, and applies the returned [`Outputs`].
+//!
+//! Safety rules enforced here:
+//! * outputs are off at start-up and stay off until [`Command::Arm`];
+//! * any fault (host silence, motor stall, thermal runaway) turns every output off, stops any
+//!   sequence, disarms and is latched until the host re-arms;
+//! * while disarmed or faulted the returned outputs are zero whatever the channels hold.
+
+use reconf_protocol::{
+    Board, Command, CommandError, DeviceInfo, Fault, HeaterMode, N_HEATERS, N_MOTORS, PROTOCOL_VERSION, Reply,
+    ReplyData, Request, Status, Telemetry,
+};
+
+use crate::Instant;
+use crate::heater::{HeaterChannel, HeaterConfig, HeaterError};
+use crate::motor::{MotorChannel, MotorConfig};
+use crate::sequencer::{Sequencer, TuningConfig};
+use crate::watchdog::{HOST_SILENCE_TIMEOUT_MS, HostWatchdog};
+
+/// Everything configurable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    /// Motor channels (FL, FR, RL, RR, body; or M1, M2, M3 for the bistable module).
+    pub motors: [MotorConfig; N_MOTORS],
+    /// Heater channels.
+    pub heaters: [HeaterConfig; N_HEATERS],
+    /// Control period (µs).
+    pub control_period_us: u32,
+    /// Host-silence timeout (ms).
+    pub watchdog_timeout_ms: u32,
+    /// Tuning procedure mechanics.
+    pub tuning: TuningConfig,
+    /// Reported in the hello reply.
+    pub firmware_version: [u8; 3],
+    /// Reported in the hello reply.
+    pub board: Board,
+}
+
+/// Heater channel of the bistable module's shape-morphing beams in the default layout.
+pub const SMB_HEATER: u8 = 3;
+
+impl ControllerConfig {
+    /// Five micro gearmotors with capstans, three SVJ heaters (channels 0..3) and one SMB heater
+    /// (channel [`SMB_HEATER`]), 100 Hz control, 500 ms watchdog.
+    pub fn standard(board: Board, firmware_version: [u8; 3]) -> Self {
+        Self {
+            motors: [MotorConfig::micro_gearmotor_capstan(); N_MOTORS],
+            heaters: [HeaterConfig::svj(), HeaterConfig::svj(), HeaterConfig::svj(), HeaterConfig::smb()],
+            control_period_us: 10_000,
+            watchdog_timeout_ms: HOST_SILENCE_TIMEOUT_MS,
+            tuning: TuningConfig::default(),
+            firmware_version,
+            board,
+        }
+    }
+}
+
+/// Sensor readings of one control period.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Inputs {
+    /// Encoder counts per motor.
+    pub encoder_counts: [i32; N_MOTORS],
+    /// Temperatures per heater, where a sensor exists (°C).
+    pub temperatures_c: [Option<f32>; N_HEATERS],
+}
+
+/// Drive levels for one control period.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Outputs {
+    /// Motor duties, -1..1.
+    pub motor_duty: [f32; N_MOTORS],
+    /// Heater duties, 0..1.
+    pub heater_duty: [f32; N_HEATERS],
+}
+
+impl Outputs {
+    /// Everything off.
+    pub const OFF: Outputs = Outputs { motor_duty: [0.0; N_MOTORS], heater_duty: [0.0; N_HEATERS] };
+}
+
+/// The controller.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    config: ControllerConfig,
+    motors: [MotorChannel; N_MOTORS],
+    heaters: [HeaterChannel; N_HEATERS],
+    watchdog: HostWatchdog,
+    sequencer: Sequencer,
+    armed: bool,
+    fault: Option<Fault>,
+    last_reply: Option<Reply>,
+    telemetry_seq: u32,
+    now: Instant,
+    rx_frames: u32,
+    rx_bad_frames: u32,
+    shutdown_requested: bool,
+    silence_before_ms: u32,
+}
+
+impl Controller {
+    /// A disarmed controller with every output off.
+    pub fn new(config: ControllerConfig) -> Self {
+        Self {
+            config,
+            motors: config.motors.map(MotorChannel::new),
+            heaters: config.heaters.map(HeaterChannel::new),
+            watchdog: HostWatchdog::new(config.watchdog_timeout_ms),
+            sequencer: Sequencer::new(config.tuning),
+            armed: false,
+            fault: None,
+            last_reply: None,
+            telemetry_seq: 0,
+            now: Instant(0),
+            rx_frames: 0,
+            rx_bad_frames: 0,
+            shutdown_requested: false,
+            silence_before_ms: 0,
+        }
+    }
+
+    /// Its configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The latched fault, if any.
+    pub fn fault(&self) -> Option<Fault> {
+        self.fault
+    }
+
+    /// True while outputs are enabled.
+    pub fn is_armed(&self) -> bool {
+        self.armed
+    }
+
+    /// True once the host sent [`Command::Shutdown`].
+    pub fn shutdown_requested(&self) -> bool {
+        self.shutdown_requested
+    }
+
+    /// The motor channels.
+    pub fn motors(&self) -> &[MotorChannel; N_MOTORS] {
+        &self.motors
+    }
+
+    /// The heater channels.
+    pub fn heaters(&self) -> &[HeaterChannel; N_HEATERS] {
+        &self.heaters
+    }
+
+    /// Counts a frame the decoder dropped (it does not feed the watchdog).
+    pub fn note_bad_frame(&mut self) {
+        self.rx_bad_frames = self.rx_bad_frames.wrapping_add(1);
+    }
+
+    /// The hello reply's content.
+    pub fn device_info(&self) -> DeviceInfo {
+        DeviceInfo {
+            protocol_version: PROTOCOL_VERSION,
+            firmware_version: self.config.firmware_version,
+            board: self.config.board,
+            n_motors: N_MOTORS as u8,
+            n_heaters: N_HEATERS as u8,
+            control_period_us: self.config.control_period_us,
+            watchdog_timeout_ms: self.watchdog.timeout_ms(),
+            max_lease_ms: self.config.heaters.iter().map(|h| h.max_lease_ms).min().unwrap_or(0),
+        }
+    }
+
+    /// Handles one valid request received at `now`. A request repeating the previous one's
+    /// sequence number gets the previous reply and is not executed again.
+    pub fn handle(&mut self, request: &Request, now: Instant) -> Reply {
+        self.silence_before_ms = self.host_silence_ms(now);
+        self.watchdog.feed(now);
+        self.rx_frames = self.rx_frames.wrapping_add(1);
+        if let Some(last) = self.last_reply.filter(|r| r.ack == request.seq) {
+            return last;
+        }
+        let reply = Reply { ack: request.seq, result: self.execute(&request.command, now) };
+        self.last_reply = Some(reply);
+        reply
+    }
+
+    fn gate(&self) -> Result<(), CommandError> {
+        if let Some(fault) = self.fault {
+            Err(CommandError::Faulted(fault))
+        } else if !self.armed {
+            Err(CommandError::NotArmed)
+        } else if self.sequencer.is_running() {
+            Err(CommandError::Busy)
+        } else {
+            Ok(())
+        }
+    }
+
+    fn execute(&mut self, command: &Command, now: Instant) -> Result<ReplyData, CommandError> {
+        match *command {
+            Command::Hello => Ok(ReplyData::Hello(self.device_info())),
+            Command::Heartbeat => Ok(ReplyData::Done),
+            Command::Status => Ok(ReplyData::Status(Status {
+                telemetry: self.snapshot(self.telemetry_seq),
+                host_silence_ms: self.silence_before_ms,
+            })),
+            Command::Arm => {
+                self.fault = None;
+                self.armed = true;
+                Ok(ReplyData::Done)
+            }
+            Command::AllOff => {
+                self.all_off(now);
+                self.armed = false;
+                Ok(ReplyData::Done)
+            }
+            Command::Shutdown => {
+                self.all_off(now);
+                self.armed = false;
+                self.shutdown_requested = true;
+                Ok(ReplyData::Done)
+            }
+            Command::Abort => {
+                self.sequencer.abort();
+                self.heaters.iter_mut().for_each(|h| h.force_off(now));
+                Ok(ReplyData::Done)
+            }
+            Command::MotorStop { channel } => {
+                let m = self.motors.get_mut(usize::from(channel)).ok_or(CommandError::BadChannel)?;
+                m.stop();
+                Ok(ReplyData::Done)
+            }
+            Command::MotorMove { channel, position_m, speed_m_s } => {
+                self.gate()?;
+                let m = self.motors.get_mut(usize::from(channel)).ok_or(CommandError::BadChannel)?;
+                m.command_move(position_m, speed_m_s, now).map_err(|_| CommandError::OutOfRange)?;
+                Ok(ReplyData::Done)
+            }
+            Command::Heater { channel, mode, lease_ms } => {
+                if mode != HeaterMode::Off {
+                    self.gate()?;
+                }
+                let h = self.heaters.get_mut(usize::from(channel)).ok_or(CommandError::BadChannel)?;
+                h.command(mode, lease_ms, now).map_err(|e| match e {
+                    HeaterError::BadLease => CommandError::BadLease,
+                    HeaterError::CoolingDown { remaining_ms } => CommandError::CoolingDown { remaining_ms },
+                })?;
+                Ok(ReplyData::Done)
+            }
+            Command::Gait { gait, cycles, displacement_m, speed_m_s } => {
+                self.gate()?;
+                self.sequencer
+                    .start_gait(gait, cycles, displacement_m, speed_m_s, &self.motors, now)
+                    .map_err(|_| CommandError::OutOfRange)?;
+                Ok(ReplyData::Done)
+            }
+            Command::TuneBistable(params) => {
+                self.gate()?;
+                self.sequencer
+                    .start_tuning(params, &self.motors, &self.heaters, now)
+                    .map_err(|_| CommandError::OutOfRange)?;
+                Ok(ReplyData::Done)
+            }
+        }
+    }
+
+    fn all_off(&mut self, now: Instant) {
+        self.sequencer.abort();
+        self.motors.iter_mut().for_each(MotorChannel::stop);
+        self.heaters.iter_mut().for_each(|h| h.force_off(now));
+    }
+
+    fn trip(&mut self, fault: Fault, now: Instant) {
+        if self.fault.is_none() {
+            self.fault = Some(fault);
+        }
+        self.armed = false;
+        self.all_off(now);
+    }
+
+    /// One control period at `now`; returns the outputs to apply until the next one.
+    pub fn tick(&mut self, now: Instant, inputs: &Inputs) -> Outputs {
+        self.now = now;
+        if self.armed && self.watchdog.expired(now) {
+            self.trip(Fault::HostSilence, now);
+        }
+        if self.fault.is_none() && self.sequencer.step(now, &mut self.motors, &mut self.heaters).is_err() {
+            self.heaters.iter_mut().for_each(|h| h.force_off(now));
+        }
+        let mut out = Outputs::OFF;
+        for (channel, m) in self.motors.iter_mut().enumerate() {
+            match m.update(inputs.encoder_counts[channel], now) {
+                Ok(duty) => out.motor_duty[channel] = duty,
+                Err(_) => {
+                    let fault = Fault::MotorStall { channel: channel as u8 };
+                    self.fault.get_or_insert(fault);
+                }
+            }
+        }
+        let period_s = self.config.control_period_us as f32 * 1e-6;
+        for (channel, h) in self.heaters.iter_mut().enumerate() {
+            match h.tick(now, period_s, inputs.temperatures_c[channel]) {
+                Ok(duty) => out.heater_duty[channel] = duty,
+                Err(_) => {
+                    let fault = Fault::ThermalRunaway { channel: channel as u8 };
+                    self.fault.get_or_insert(fault);
+                }
+            }
+        }
+        if let Some(fault) = self.fault {
+            self.trip(fault, now);
+        }
+        if self.armed { out } else { Outputs::OFF }
+    }
+
+    fn snapshot(&self, seq: u32) -> Telemetry {
+        Telemetry {
+            seq,
+            uptime_ms: self.now.as_ms_u32(),
+            armed: self.armed,
+            fault: self.fault,
+            motors: core::array::from_fn(|i| self.motors[i].telemetry()),
+            heaters: core::array::from_fn(|i| self.heaters[i].telemetry()),
+            sequencer: self.sequencer.state(),
+            rx_frames: self.rx_frames,
+            rx_bad_frames: self.rx_bad_frames,
+        }
+    }
+
+    /// The next telemetry message (its `seq` increments by one per call).
+    pub fn telemetry(&mut self) -> Telemetry {
+        let t = self.snapshot(self.telemetry_seq);
+        self.telemetry_seq = self.telemetry_seq.wrapping_add(1);
+        t
+    }
+
+    /// Time since the last valid host frame (ms).
+    pub fn host_silence_ms(&self, now: Instant) -> u32 {
+        u32::try_from(self.watchdog.silence_us(now) / 1000).unwrap_or(u32::MAX)
+    }
+}
