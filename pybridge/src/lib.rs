@@ -2,10 +2,15 @@
 //! re-exported from `python/reconf/__init__.py`.
 use pyo3::prelude::*;
 
+mod bistable;
+mod errors;
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
     // -- register: bistable --
+    bistable::register(m)?;
     // -- register: origami --
     Ok(())
 }

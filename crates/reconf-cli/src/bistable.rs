@@ -586,11 +586,13 @@ pub fn arm_sequence(args: ArmArgs) -> Result<()> {
         StartWell::Right => series::Well::Right,
     };
     let seq = series::predict([(&module, t1), (&module, t2)], start).map_err(lib_error)?;
-    let retuned = match args.make_first {
-        Some(first) => Some(
-            series::retune_to_go_first([(&module, t1), (&module, t2)], start, first, args.margin).map_err(lib_error)?,
-        ),
-        None => None,
+    // a failed retune still prints the prediction, then exits 3
+    let (retuned, retune_error) = match args.make_first {
+        Some(first) => match series::retune_to_go_first([(&module, t1), (&module, t2)], start, first, args.margin) {
+            Ok(t) => (Some(t), None),
+            Err(e) => (None, Some(lib_error(e))),
+        },
+        None => (None, None),
     };
     let retuned_seq = match &retuned {
         Some(t) => Some(series::predict([(&module, t[0]), (&module, t[1])], start).map_err(lib_error)?),
@@ -612,7 +614,7 @@ pub fn arm_sequence(args: ArmArgs) -> Result<()> {
             "module_2": esc(&s.escapes[1]),
         })
     };
-    match args.format {
+    let printed = match args.format {
         Format::Json | Format::Csv => {
             let mut v = seq_json(&seq);
             if let (Some(t), Some(s)) = (&retuned, &retuned_seq) {
@@ -652,7 +654,9 @@ pub fn arm_sequence(args: ArmArgs) -> Result<()> {
             }
             print(&s)
         }
-    }
+    };
+    printed?;
+    retune_error.map_or(Ok(()), Err)
 }
 
 // ---------------------------------------------------------------- calibrate
