@@ -1,0 +1,260 @@
+//! Forward kinematics of one module, Eqs. 2.3-2.9: diagonal lengths `B` -> top-plate pose.
+//!
+//! Each top joint `Q_j` is joined to bottom joint `P_j` by a vertical link of length `a_j`
+//! and to bottom joint `P_k` by a (virtual, straight) diagonal of length `b`. So `Q_j` lies on
+//! a circle about the axis `P_j P_k` (Eqs. 2.4-2.6): centre `M_j`, radius `h_j`, angle
+//! `theta_j` measured from the upward direction. The three angles follow from the rigid top
+//! triangle (Eq. 2.7), solved by Newton's method from a nearby branch, and the pose from the
+//! three joint correspondences (Eq. 2.8).
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{OrigamiError, Result};
+use crate::geometry::ModuleGeometry;
+use crate::pose::Pose;
+
+const NEWTON_MAX_ITER: usize = 60;
+
+/// A solved module shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModuleShape {
+    /// Diagonal lengths `b_i`, m.
+    pub diagonals: [f64; 3],
+    /// Facet angles `theta_j` (Eq. 2.6), rad; they identify the branch.
+    pub theta: [f64; 3],
+    /// `T_m`: top plate's joint frame relative to the bottom plate's joint frame.
+    pub pose: Pose,
+    /// Top joint centres in the base frame, m.
+    pub top_joints: [Vector3<f64>; 3],
+}
+
+/// The circle on which top joint `j` moves for a given diagonal length.
+#[derive(Debug, Clone, Copy)]
+struct Circle {
+    centre: Vector3<f64>,
+    radius: f64,
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+}
+
+impl Circle {
+    fn point(&self, theta: f64) -> Vector3<f64> {
+        let (s, c) = theta.sin_cos();
+        self.centre + (self.e1 * c + self.e2 * s) * self.radius
+    }
+    fn tangent(&self, theta: f64) -> Vector3<f64> {
+        let (s, c) = theta.sin_cos();
+        (self.e2 * c - self.e1 * s) * self.radius
+    }
+    fn angle_of(&self, point: &Vector3<f64>) -> f64 {
+        let w = point - self.centre;
+        w.dot(&self.e2).atan2(w.dot(&self.e1))
+    }
+}
+
+impl ModuleGeometry {
+    fn circle(&self, j: usize, diagonal: f64) -> Option<Circle> {
+        let a = self.vertical_lengths()[j];
+        let pa = self.bottom_joints()[j];
+        let pk = self.bottom_joints()[self.diagonal_bottom_of_top(j)];
+        let axis = pk - pa;
+        let l = axis.norm();
+        let u = axis / l;
+        // Eq. 2.5: distance of M_j from P_j along u.
+        let along = (a * a + l * l - diagonal * diagonal) / (2.0 * l);
+        let h2 = a * a - along * along;
+        if h2.is_nan() || h2 <= 0.0 {
+            return None;
+        }
+        let z = Vector3::z();
+        let e1 = (z - u * z.dot(&u)).try_normalize(1e-12)?;
+        let e2 = u.cross(&e1);
+        Some(Circle { centre: pa + u * along, radius: h2.sqrt(), e1, e2 })
+    }
+
+    /// Smallest and largest diagonal length for which the facet of diagonal `i` closes
+    /// (`|a - l| < b < a + l`), m.
+    pub fn diagonal_length_range(&self, i: usize) -> (f64, f64) {
+        let (pb, qt) = self.diagonal_ends(i);
+        let a = self.vertical_lengths()[qt];
+        let l = (self.bottom_joints()[pb] - self.bottom_joints()[qt]).norm();
+        ((a - l).abs(), a + l)
+    }
+
+    /// The rest shape.
+    pub fn rest_shape(&self) -> ModuleShape {
+        let diagonals = *self.diagonal_rest_lengths();
+        let top_joints = self.top_joints().map(|q| self.rest_pose().transform_point(&q));
+        let mut theta = [0.0; 3];
+        for (j, t) in theta.iter_mut().enumerate() {
+            let b = diagonals[self.diagonal_of_top(j)];
+            if let Some(c) = self.circle(j, b) {
+                *t = c.angle_of(&top_joints[j]);
+            }
+        }
+        ModuleShape { diagonals, theta, pose: *self.rest_pose(), top_joints }
+    }
+
+    /// Forward kinematics (Eqs. 2.3-2.8): the shape with diagonal lengths `diagonals` on the
+    /// branch nearest to `guess` (a previous shape; use [`Self::rest_shape`] to start).
+    pub fn try_shape(&self, diagonals: &[f64; 3], guess: &ModuleShape) -> Result<ModuleShape> {
+        let fail = |residual: f64, iterations: usize| OrigamiError::NoPose {
+            diagonals_mm: diagonals.map(|b| b * 1e3),
+            residual,
+            iterations,
+        };
+        if diagonals.iter().any(|b| !b.is_finite() || *b <= 0.0) {
+            return Err(fail(f64::NAN, 0));
+        }
+        let mut circles = [None; 3];
+        for (j, c) in circles.iter_mut().enumerate() {
+            *c = self.circle(j, diagonals[self.diagonal_of_top(j)]);
+        }
+        let [Some(c0), Some(c1), Some(c2)] = circles else {
+            return Err(fail(f64::INFINITY, 0));
+        };
+        let circles = [c0, c1, c2];
+        let sides = self.top_sides();
+        let scale = sides[0] * sides[0];
+        let mut theta = guess.theta;
+        let residual = |theta: &[f64; 3]| -> [f64; 3] {
+            let q = [circles[0].point(theta[0]), circles[1].point(theta[1]), circles[2].point(theta[2])];
+            [0, 1, 2].map(|m| {
+                let n = (m + 1) % 3;
+                ((q[m] - q[n]).norm_squared() - sides[m] * sides[m]) / scale
+            })
+        };
+        let norm = |f: &[f64; 3]| f.iter().fold(0.0_f64, |acc, x| acc.max(x.abs()));
+        let mut f = residual(&theta);
+        let mut iterations = 0;
+        while norm(&f) > 1e-15 {
+            if iterations >= NEWTON_MAX_ITER {
+                return Err(fail(norm(&f) * sides[0], iterations));
+            }
+            iterations += 1;
+            let q = [circles[0].point(theta[0]), circles[1].point(theta[1]), circles[2].point(theta[2])];
+            let t = [circles[0].tangent(theta[0]), circles[1].tangent(theta[1]), circles[2].tangent(theta[2])];
+            let mut jac = Matrix3::zeros();
+            for m in 0..3 {
+                let n = (m + 1) % 3;
+                let diff = (q[m] - q[n]) * (2.0 / scale);
+                jac[(m, m)] += diff.dot(&t[m]);
+                jac[(m, n)] -= diff.dot(&t[n]);
+            }
+            let Some(step) = jac.lu().solve(&Vector3::new(f[0], f[1], f[2])) else {
+                return Err(fail(norm(&f) * sides[0], iterations));
+            };
+            // Damped step: at most 0.5 rad per iteration, backtrack on the residual.
+            let longest = step.amax();
+            let mut alpha = if longest > 0.5 { 0.5 / longest } else { 1.0 };
+            let f_norm = norm(&f);
+            loop {
+                let trial = [theta[0] - alpha * step[0], theta[1] - alpha * step[1], theta[2] - alpha * step[2]];
+                let f_trial = residual(&trial);
+                if norm(&f_trial) < f_norm || alpha < 1e-6 {
+                    theta = trial;
+                    f = f_trial;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+        }
+        let top_joints = [circles[0].point(theta[0]), circles[1].point(theta[1]), circles[2].point(theta[2])];
+        let pose = fit_pose(self.top_joints(), &top_joints);
+        Ok(ModuleShape { diagonals: *diagonals, theta, pose, top_joints })
+    }
+
+    /// Tendon displacement of the central tendon, Eq. 2.9: `|d_ini| - |d|`, m.
+    pub fn central_tendon_displacement(&self, shape: &ModuleShape) -> f64 {
+        self.rest_pose().translation.norm() - shape.pose.translation.norm()
+    }
+
+    /// SVJ bending angle from the virtual diagonal length, Eq. 2.3 inverted:
+    /// `b = b_ini cos(gamma / 2)`.
+    pub fn svj_bend_angle(&self, i: usize, diagonal: f64) -> f64 {
+        2.0 * (diagonal / self.diagonal_rest_lengths()[i]).clamp(-1.0, 1.0).acos()
+    }
+
+    /// The 12 joint-tube bending rotations (Eq. 2.10's `sigma_j` as rotation vectors whose
+    /// norms are the angles): for each of the 6 links, the rotation that takes its rest
+    /// direction to its present one, seen from the bottom plate and from the top plate.
+    /// Order: verticals 0..3 bottom, verticals top, diagonals bottom, diagonals top.
+    pub fn tube_rotations(&self, shape: &ModuleShape) -> [Vector3<f64>; 12] {
+        let rest = self.rest_pose();
+        let rest_top = self.top_joints().map(|q| rest.transform_point(&q));
+        let rt_now = shape.pose.rotation.transpose();
+        let rt_rest = rest.rotation.transpose();
+        let mut out = [Vector3::zeros(); 12];
+        for link in 0..6 {
+            let (pb, qt) = if link < 3 { (link, link) } else { self.diagonal_ends(link - 3) };
+            let p = self.bottom_joints()[pb];
+            let now = shape.top_joints[qt] - p;
+            let was = rest_top[qt] - p;
+            let slot = if link < 3 { link } else { link + 3 };
+            out[slot] = rotation_vector(&was, &now);
+            out[slot + 3] = rotation_vector(&(rt_rest * was), &(rt_now * now));
+        }
+        out
+    }
+
+    /// Signed clearances between the plates in the point-joint model (>= 0 while neither
+    /// plate passes the other): the three top joints' heights above the bottom joint plane,
+    /// then the three bottom joints' depths below the top joint plane, m. The joint planes are
+    /// the plates' inner surfaces (`T_m` joins them), so zero is plate-plate contact.
+    pub fn plate_clearances(&self, shape: &ModuleShape) -> [f64; 6] {
+        let inv = shape.pose.inverse();
+        let mut out = [0.0; 6];
+        for k in 0..3 {
+            out[k] = shape.top_joints[k].z;
+            out[k + 3] = -inv.transform_point(&self.bottom_joints()[k]).z;
+        }
+        out
+    }
+
+    /// Like [`Self::plate_clearances`] but for the full triangular plates (vertices at the
+    /// plate circumradius): a stricter test that the thesis's final shapes do not satisfy
+    /// (see the crate docs).
+    pub fn plate_vertex_clearances(&self, shape: &ModuleShape) -> [f64; 6] {
+        let inv = shape.pose.inverse();
+        let mut out = [0.0; 6];
+        for k in 0..3 {
+            out[k] = shape.pose.transform_point(&self.top_plate_vertices()[k]).z;
+            out[k + 3] = -inv.transform_point(&self.bottom_plate_vertices()[k]).z;
+        }
+        out
+    }
+
+    /// `T = T_b T_m T_t` (Eq. 2.11): top plate's top surface relative to the bottom plate's
+    /// bottom surface.
+    pub fn outer_pose(&self, shape: &ModuleShape) -> Pose {
+        let offset = Pose::translation_z(self.plate_offset());
+        offset.compose(&shape.pose).compose(&offset)
+    }
+}
+
+/// The rotation vector (axis times angle) that takes the direction of `from` to that of `to`.
+pub fn rotation_vector(from: &Vector3<f64>, to: &Vector3<f64>) -> Vector3<f64> {
+    let (a, b) = (from.normalize(), to.normalize());
+    let cross = a.cross(&b);
+    let s = cross.norm();
+    let c = a.dot(&b);
+    if s < 1e-300 {
+        return Vector3::zeros();
+    }
+    cross * (s.atan2(c) / s)
+}
+
+/// The proper rigid motion taking the three `local` points to `world` (exact when the
+/// triangles are congruent): frames built on both triangles.
+pub fn fit_pose(local: &[Vector3<f64>; 3], world: &[Vector3<f64>; 3]) -> Pose {
+    let frame = |p: &[Vector3<f64>; 3]| {
+        let x = (p[1] - p[0]).normalize();
+        let z = x.cross(&(p[2] - p[0])).normalize();
+        let y = z.cross(&x);
+        (Matrix3::from_columns(&[x, y, z]), (p[0] + p[1] + p[2]) / 3.0)
+    };
+    let (fl, cl) = frame(local);
+    let (fw, cw) = frame(world);
+    let rotation = fw * fl.transpose();
+    Pose { rotation, translation: cw - rotation * cl }
+}

@@ -1,0 +1,122 @@
+//! Origami modules with variable-stiffness joints (chapters 2 and 4 of the dissertation):
+//! forward kinematics (Eqs. 2.3-2.9), the X-Y-Z Euler convention of section 2.3, the
+//! minimum-energy shapes of Eq. 2.10 under a central tendon (chapter 2) or three
+//! tension-only tendons (Eq. 4.11, section 4.2.1), solved by SQP with `clarabel`, and the
+//! chain's collision with planar and box obstacles (`parry3d`).
+//!
+//! No I/O: callers (the CLI, the Python bridge) read files and print.
+//!
+//! # Units
+//!
+//! | quantity | unit inside | at the edges (CLI, files) |
+//! | --- | --- | --- |
+//! | lengths, positions, diagonals `B`, displacements `D` | m | mm (`*_mm`) |
+//! | angles (Euler, `gamma`, `theta`, `sigma`) | rad | rad (`*_rad`) as in Table 2.1 |
+//! | SVJ and tube stiffness | N·m/rad | N·m/rad (`k_tube_nm_per_rad`), CLI `--stiffness` in N·mm/rad |
+//! | energy | J | J (`energy_j`) |
+//! | tendon tension | N | N |
+//!
+//! [`geometry::MM`] converts millimetres to metres.
+//!
+//! # Frames and conventions
+//!
+//! * Base frame of a module: origin at the centre of the bottom plate's top surface (its
+//!   joint plane), z up, x towards bottom joint 3 (index 2). `T_m` ([`ModuleShape::pose`])
+//!   maps the top plate's joint frame into it; `T = T_b T_m T_t` ([`ModuleGeometry::outer_pose`])
+//!   adds the 6 mm plate offsets of Eq. 2.12; a chain composes the `T` of its modules, so the
+//!   chain's base is the bottom surface of module 1's bottom plate and the end effector is
+//!   the centre of the top surface of the top plate.
+//! * Euler angles: the matrix printed in section 2.3 is `Rx(alpha) Ry(beta) Rz(phi)` (checked
+//!   entry by entry in `pose`'s tests); [`pose::euler_xyz`] returns `beta` in `[-pi/2, pi/2]`.
+//! * Joints: vertical `i` joins bottom joint `i` and top joint `i`; the CCW diagonal `i` joins
+//!   bottom joint `i+1` and top joint `i`, the CW diagonal `i` joins bottom joint `i` and top
+//!   joint `i+1`; SVJ `i` sits on diagonal `i`. Indices 0, 1, 2 are the thesis's 1, 2, 3.
+//!
+//! # Geometry presets
+//!
+//! The printed dimensions (plate edge 45 mm, links 38.5 / 48.5 mm, 3.8 mm attachment offset)
+//! are not consistent as a literal truss. The default preset ([`ModuleGeometry::table21`]) is
+//! the rigid-link, point-joint model that reproduces Table 2.1: joint centres on a 22 mm
+//! circle at both plates, joint planes 38.5 mm apart at rest, each top joint turned by a
+//! 3.8 mm chord (9.91 deg) toward the lower end of its diagonal. That gives verticals of
+//! 38.687 mm and diagonals of 52.752 mm (48.5 mm is read as the bare link without its tube
+//! joints). [`ModuleGeometry::literal`] keeps the printed numbers: joints at the 45 mm
+//! plates' vertices, verticals 38.5 mm and diagonals 48.5 mm, which forces a twist of
+//! 38.1 deg and a joint-plane spacing of 34.6 mm.
+//!
+//! # Table 2.1 against the default preset (CCW module, `TopFrame::AttachedToJoints`)
+//!
+//! | row | thesis (alpha, beta, phi; d mm) | this crate | tolerance tested |
+//! | --- | --- | --- | --- |
+//! | T_m1, SVJ 3 soft | -1.01, 0.12, 0.83; -26.26, 12.16, 15.01 | -1.011, 0.121, 0.830; -26.28, 12.17, 14.97 | 0.01 rad, 0.1 mm |
+//! | T_m2, SVJs 1, 3 soft | -3.05, -1.37, -0.98; -14.34, -0.82, 11.97 | -2.988, -1.377, -0.921; -14.50, -0.81, 11.94 | 0.07 rad, 0.2 mm |
+//! | T_m3, all soft | 0, 0, 2.06; 0, 0, 0 | 0, 0, 2.125; 0, 0, 4.4 (stability lost) | 0.07 rad on phi; d_z not matched |
+//! | T_m4, none soft | 0, 0, 0; 0, 0, 38.5 | 0, 0, 0.173; 0, 0, 38.5 | exact d; phi = twist |
+//!
+//! # Readings of the thesis (where it is ambiguous)
+//!
+//! 1. **Top frame.** With the top frame attached to the top joints (x towards the top joint
+//!    of vertical 3) T_m1 and T_m2 match; then T_m4's phi is the 0.173 rad twist, not 0.
+//!    [`TopFrame::AlignedAtRest`] gives phi = 0 at rest but shifts every phi by -0.173. No
+//!    single frame gives both T_m3's 2.06 and T_m4's 0. Default: attached.
+//! 2. **End of a pull.** The table's final shapes are where the equilibrium branch ends, not
+//!    where the 45 mm plates would touch: slant ends when the soft diagonal's ends meet
+//!    (vertex contact, the facet closes), bend where the symmetric branch stops being a
+//!    minimum (about 19.7 mm of pull). Contact in the sweep is plate-plate contact of the
+//!    point-joint model (a joint reaching the other plate's joint plane,
+//!    [`ModuleGeometry::plate_clearances`]); the stricter full-plate test
+//!    ([`ModuleGeometry::plate_vertex_clearances`]) would stop slant at d_z = 16.6 mm and bend
+//!    at 18.5 mm, away from the table.
+//! 3. **Collapse.** The C3-symmetric collapse is a minimum of Eq. 2.10 only down to
+//!    d_z of about 4.5 mm (b of about 4.6 mm): below, tilting lowers the energy, so the
+//!    minimum-energy sweep reports `SweepEnd::BranchLost` there (phi = 2.125). The kinematic
+//!    symmetric branch continued to plate contact gives phi = 2.149; the thesis prints 2.06.
+//! 4. **SVJ energy.** `b = b_ini cos(gamma/2)` (Eq. 2.3 inverted), so `E = 2k acos(b/b_ini)^2`
+//!    with a finite slope at rest: a diagonal stays straight until its tendon's tension
+//!    exceeds `4k / b_ini`.
+//! 5. **Tube angles** (Eq. 2.10, second sum) are the rotations of each link's chord relative
+//!    to each plate, 12 per module, all with one stiffness; the thesis gives no value, the
+//!    presets use [`geometry::DEFAULT_TUBE_STIFFNESS`].
+//! 6. **Binary SVJs.** A rigid SVJ keeps its diagonal at `b_ini` (an equality); a soft one
+//!    has stiffness `k` ([`central::DEFAULT_SOFT_STIFFNESS`]). Final shapes with equal soft
+//!    stiffnesses do not depend on its value.
+//! 7. **Central tendon.** Eq. 2.9 per module; a chain's displacement is the sum over its
+//!    modules. A tendon only pulls: a non-positive displacement leaves the rest shape.
+//! 8. **Three tendons.** Eq. 4.11 as printed: tendon `i` bounds the sum of diagonal `i` over
+//!    the modules (one `b_ini` per diagonal when the modules differ). A tendon is slack when
+//!    its row is inactive or every diagonal on its side is straight.
+//! 9. **Plates not passing through each other** are the six clearances of
+//!    [`ModuleGeometry::plate_clearances`] as SQP inequality constraints (three tendons).
+//!
+//! # Solvers
+//!
+//! [`CentralTendonSolver`] and [`ThreeTendonSolver`] run an SQP over the diagonal lengths
+//! with `clarabel` solving each quadratic subproblem (see the private `sqp` module's docs);
+//! every solution carries a [`Convergence`] report (iterations, KKT residual, violation),
+//! and a solve that does not converge returns [`OrigamiError::NotConverged`] with both. With
+//! zero tube stiffness the three-tendon problem separates into one convex one-dimensional
+//! problem per tendon; [`Method::Separable`] solves that exactly (allocation-free) and is the
+//! test oracle for the SQP.
+
+#![warn(missing_docs)]
+// Index loops over the three joints/diagonals mirror the thesis's subscripts.
+#![allow(clippy::needless_range_loop)]
+
+pub mod central;
+pub mod chain;
+pub mod energy;
+pub mod error;
+pub mod geometry;
+pub mod kinematics;
+pub mod pose;
+mod sqp;
+pub mod three;
+
+pub use central::{CentralSolution, CentralTendonSolver, FinalShapeTable, Motion, SvjStates, SweepEnd, Trajectory};
+pub use chain::ModuleResult;
+pub use error::{OrigamiError, Result};
+pub use geometry::{Chirality, ModuleGeometry, ModuleGeometrySpec, TopFrame};
+pub use kinematics::ModuleShape;
+pub use pose::Pose;
+pub use sqp::{Convergence, SolverSettings};
+pub use three::{Method, ThreeTendonSolution, ThreeTendonSolver};

@@ -1,0 +1,719 @@
+//! Sequential quadratic programming over the diagonal lengths of a module chain, with
+//! `clarabel` solving each quadratic subproblem.
+//!
+//! Variables are the free diagonals scaled by their rest lengths (`x = b / b_ini`). Every
+//! module's energy and nonlinear constraints depend on its own three diagonals only (the tube
+//! angles are measured against the module's own plates), so the Hessian is block diagonal and
+//! each iteration costs one forward-kinematics solve per module plus two per free diagonal
+//! (central finite differences of the kinematics; the SVJ terms are analytic).
+//!
+//! Subproblem at `x`: minimise `p' H p / 2 + g' p` subject to the linearised tendon equality
+//! (central tendon) or the tension-only tendon rows (Eq. 4.11, linear), the linearised plate
+//! clearances, the bounds `x_min <= x + p <= 1` and a trust region. `H` is the SVJ Hessian, a
+//! Gauss-Newton tube term and, for the central tendon, the multiplier times the tendon's
+//! curvature, projected onto the positive semidefinite cone per block. Steps are accepted by
+//! an l1 merit line search. The clarabel solver is built once per problem shape and updated in
+//! place afterwards.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+use crate::energy::acos_squared;
+use crate::error::{OrigamiError, Result};
+use crate::geometry::ModuleGeometry;
+use crate::kinematics::ModuleShape;
+
+/// Tuning of the SQP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverSettings {
+    /// Most SQP iterations before giving up.
+    pub max_iterations: usize,
+    /// Convergence threshold on the scaled KKT residual.
+    pub kkt_tolerance: f64,
+    /// Convergence threshold on the constraint violation (relative to the rest length).
+    pub feasibility_tolerance: f64,
+    /// Largest change of any scaled diagonal length per iteration.
+    pub trust_radius: f64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self { max_iterations: 60, kkt_tolerance: 1e-7, feasibility_tolerance: 1e-10, trust_radius: 0.25 }
+    }
+}
+
+/// How a returned solution was reached.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Convergence {
+    /// SQP iterations.
+    pub iterations: usize,
+    /// Scaled KKT residual at the solution: stationarity of the Lagrangian (relative to the
+    /// gradient scale) plus complementarity.
+    pub kkt_residual: f64,
+    /// Largest constraint violation, relative to the mean rest length.
+    pub violation: f64,
+}
+
+/// The tendon model of a chain problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum TendonModel {
+    /// One tendon through the plate centres (chapter 2): `sum_j Delta_j(B^j) = displacement`.
+    Central { displacement: f64 },
+    /// Three tension-only tendons along the diagonals (Eq. 4.11).
+    Three { displacements: [f64; 3] },
+}
+
+const FD_STEP: f64 = 1e-6;
+const FD_STEP_HESSIAN: f64 = 1e-4;
+
+/// Per-module evaluation.
+#[derive(Debug, Clone, Copy)]
+struct BlockEval {
+    shape: ModuleShape,
+    energy: f64,
+    grad: [f64; 3],
+    hess: Matrix3<f64>,
+    delta: f64,
+    delta_grad: [f64; 3],
+    delta_hess: Matrix3<f64>,
+    clearance: [f64; 6],
+    clearance_jac: [[f64; 3]; 6],
+}
+
+impl BlockEval {
+    fn new(shape: ModuleShape) -> Self {
+        BlockEval {
+            shape,
+            energy: 0.0,
+            grad: [0.0; 3],
+            hess: Matrix3::zeros(),
+            delta: 0.0,
+            delta_grad: [0.0; 3],
+            delta_hess: Matrix3::zeros(),
+            clearance: [0.0; 6],
+            clearance_jac: [[0.0; 3]; 6],
+        }
+    }
+}
+
+/// Workspace of the SQP for one chain shape (numbers of modules, which diagonals are free,
+/// tendon model kind, plate constraints on/off). Reusable across solves.
+pub(crate) struct ChainSqp {
+    free: Vec<[bool; 3]>,
+    var_of: Vec<[Option<usize>; 3]>,
+    n_vars: usize,
+    central: bool,
+    plates: bool,
+    n_eq: usize,
+    n_tendon_rows: usize,
+    n_rows: usize,
+    x: Vec<f64>,
+    x_trial: Vec<f64>,
+    lower: Vec<f64>,
+    p: Vec<f64>,
+    z: Vec<f64>,
+    grad: Vec<f64>,
+    blocks: Vec<BlockEval>,
+    trial: Vec<BlockEval>,
+    p_mat: CscMatrix<f64>,
+    a_mat: CscMatrix<f64>,
+    q_vec: Vec<f64>,
+    b_vec: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+    solver: Option<DefaultSolver<f64>>,
+    eq_multiplier: f64,
+}
+
+impl std::fmt::Debug for ChainSqp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChainSqp").field("n_vars", &self.n_vars).field("central", &self.central).finish()
+    }
+}
+
+/// What a successful solve returns.
+#[derive(Debug, Clone)]
+pub(crate) struct ChainSolution {
+    pub shapes: Vec<ModuleShape>,
+    pub energy: f64,
+    pub convergence: Convergence,
+    /// Tendon tensions (N): the multipliers of the tendon rows (three tendons) or of the
+    /// displacement equality (central tendon, one entry).
+    pub tensions: Vec<f64>,
+}
+
+fn qp_settings() -> DefaultSettings<f64> {
+    let mut s: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .build()
+        .unwrap_or_default();
+    s.tol_gap_abs = 1e-11;
+    s.tol_gap_rel = 1e-11;
+    s.tol_feas = 1e-11;
+    s.max_iter = 100;
+    s
+}
+
+impl ChainSqp {
+    pub(crate) fn new(modules: &[ModuleGeometry], free: &[[bool; 3]], central: bool, plates: bool) -> Self {
+        let n_modules = modules.len();
+        let mut var_of = vec![[None; 3]; n_modules];
+        let mut n_vars = 0;
+        for (m, f) in free.iter().enumerate() {
+            for i in 0..3 {
+                if f[i] {
+                    var_of[m][i] = Some(n_vars);
+                    n_vars += 1;
+                }
+            }
+        }
+        let n_eq = usize::from(central);
+        let n_tendon_rows = if central { 0 } else { 3 };
+        let n_plate_rows = if plates { 6 * n_modules } else { 0 };
+        let n_rows = n_eq + n_tendon_rows + n_plate_rows + 2 * n_vars;
+        // P: upper triangle of the block-diagonal Hessian.
+        let mut p_colptr = vec![0usize];
+        let mut p_rows = Vec::new();
+        // A: see the module docs for the row order.
+        let mut a_colptr = vec![0usize];
+        let mut a_rows = Vec::new();
+        for m in 0..n_modules {
+            for i in 0..3 {
+                let Some(v) = var_of[m][i] else { continue };
+                for k in 0..=i {
+                    if let Some(u) = var_of[m][k] {
+                        p_rows.push(u);
+                    }
+                }
+                p_colptr.push(p_rows.len());
+                if central {
+                    a_rows.push(0);
+                } else {
+                    a_rows.push(n_eq + i);
+                }
+                if plates {
+                    for c in 0..6 {
+                        a_rows.push(n_eq + n_tendon_rows + 6 * m + c);
+                    }
+                }
+                let bound_row = n_eq + n_tendon_rows + n_plate_rows + 2 * v;
+                a_rows.push(bound_row);
+                a_rows.push(bound_row + 1);
+                a_colptr.push(a_rows.len());
+            }
+        }
+        let p_nnz = p_rows.len();
+        let a_nnz = a_rows.len();
+        let p_mat = CscMatrix::new(n_vars, n_vars, p_colptr, p_rows, vec![0.0; p_nnz]);
+        let a_mat = CscMatrix::new(n_rows, n_vars, a_colptr, a_rows, vec![0.0; a_nnz]);
+        let mut cones = Vec::new();
+        if n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(n_eq));
+        }
+        if n_rows > n_eq {
+            cones.push(SupportedConeT::NonnegativeConeT(n_rows - n_eq));
+        }
+        let rest: Vec<BlockEval> = modules.iter().map(|g| BlockEval::new(g.rest_shape())).collect();
+        let mut lower = vec![0.0; n_vars];
+        for (m, g) in modules.iter().enumerate() {
+            for i in 0..3 {
+                if let Some(v) = var_of[m][i] {
+                    let b_ini = g.diagonal_rest_lengths()[i];
+                    let (b_min, _) = g.diagonal_length_range(i);
+                    lower[v] = (b_min * 1.0001 / b_ini).max(1e-3);
+                }
+            }
+        }
+        ChainSqp {
+            free: free.to_vec(),
+            var_of,
+            n_vars,
+            central,
+            plates,
+            n_eq,
+            n_tendon_rows,
+            n_rows,
+            x: vec![1.0; n_vars],
+            x_trial: vec![1.0; n_vars],
+            lower,
+            p: vec![0.0; n_vars],
+            z: vec![0.0; n_rows],
+            grad: vec![0.0; n_vars],
+            blocks: rest.clone(),
+            trial: rest,
+            p_mat,
+            a_mat,
+            q_vec: vec![0.0; n_vars],
+            b_vec: vec![0.0; n_rows],
+            cones,
+            solver: None,
+            eq_multiplier: 0.0,
+        }
+    }
+
+    /// Smallest scaled length of each free diagonal.
+    pub(crate) fn lower_bound(&self, module: usize, diagonal: usize) -> Option<f64> {
+        self.var_of[module][diagonal].map(|v| self.lower[v])
+    }
+
+    /// Solves from the start shapes `start` (warm start), writing nothing on failure.
+    pub(crate) fn solve(
+        &mut self,
+        modules: &[ModuleGeometry],
+        stiffness: &[[f64; 3]],
+        tendons: TendonModel,
+        start: &[ModuleShape],
+        settings: &SolverSettings,
+    ) -> Result<ChainSolution> {
+        let n_modules = modules.len();
+        let b_ref = modules.iter().map(|g| g.diagonal_rest_lengths().iter().sum::<f64>()).sum::<f64>()
+            / (3.0 * n_modules as f64);
+        let mut f_scale = 0.0_f64;
+        for (m, g) in modules.iter().enumerate() {
+            for i in 0..3 {
+                if self.free[m][i] {
+                    f_scale = f_scale.max(stiffness[m][i]);
+                }
+            }
+            f_scale = f_scale.max(g.tube_stiffness());
+        }
+        let f_scale = if f_scale > 0.0 { f_scale } else { 1.0 };
+        // Start point: the given shapes, free diagonals clipped into their bounds.
+        for m in 0..n_modules {
+            self.blocks[m].shape = start[m];
+            for i in 0..3 {
+                if let Some(v) = self.var_of[m][i] {
+                    let x = start[m].diagonals[i] / modules[m].diagonal_rest_lengths()[i];
+                    self.x[v] = x.clamp(self.lower[v], 1.0);
+                }
+            }
+        }
+        self.eq_multiplier = 0.0;
+        evaluate_all(self, modules, stiffness, false)?;
+        let mut merit_weight = 1.0;
+        let mut last_kkt = f64::INFINITY;
+        let mut last_violation = f64::INFINITY;
+        for iteration in 0..settings.max_iterations {
+            self.assemble(modules, tendons, b_ref, f_scale, settings.trust_radius);
+            let status = self.solve_qp()?;
+            let qp_ok = matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+            let violation = self.violation(modules, tendons, b_ref);
+            if !qp_ok {
+                return Err(OrigamiError::NotConverged {
+                    iterations: iteration,
+                    kkt_residual: last_kkt,
+                    violation,
+                    reason: format!("quadratic subproblem {status:?} (constraints cannot be met near this shape)"),
+                });
+            }
+            let kkt = self.kkt_residual(modules, b_ref, f_scale);
+            last_kkt = kkt;
+            last_violation = violation;
+            if kkt < settings.kkt_tolerance && violation < settings.feasibility_tolerance {
+                return Ok(self.solution(modules, stiffness, b_ref, f_scale, iteration + 1, kkt, violation));
+            }
+            // Merit function and line search.
+            // Exact penalty for the max-norm violation needs a weight above the multipliers' sum.
+            let z_sum: f64 = self.z.iter().take(self.n_rows - 2 * self.n_vars).map(|v| v.abs()).sum();
+            merit_weight = f64::max(merit_weight, 1.5 * z_sum + 1e-3);
+            let energy = self.blocks.iter().map(|b| b.energy).sum::<f64>() / f_scale;
+            let phi0 = energy + merit_weight * violation;
+            let slope: f64 =
+                self.grad.iter().zip(&self.p).map(|(g, p)| g * p).sum::<f64>() / f_scale - merit_weight * violation;
+            let mut alpha = 1.0;
+            let mut accepted = false;
+            for _ in 0..40 {
+                for v in 0..self.n_vars {
+                    self.x_trial[v] = (self.x[v] + alpha * self.p[v]).clamp(self.lower[v], 1.0);
+                }
+                if self.evaluate_trial(modules, stiffness).is_ok() {
+                    let e_trial = self.trial.iter().map(|b| b.energy).sum::<f64>() / f_scale;
+                    let v_trial = self.trial_violation(modules, tendons, b_ref);
+                    let phi = e_trial + merit_weight * v_trial;
+                    if phi <= phi0 + 1e-4 * alpha * slope.min(0.0) + 1e-14 * (1.0 + phi0.abs()) {
+                        accepted = true;
+                        break;
+                    }
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                return Err(OrigamiError::NotConverged {
+                    iterations: iteration + 1,
+                    kkt_residual: kkt,
+                    violation,
+                    reason: "line search found no decrease (no equilibrium on this branch?)".into(),
+                });
+            }
+            std::mem::swap(&mut self.x, &mut self.x_trial);
+            if self.central {
+                self.eq_multiplier = self.z[0];
+            }
+            // Full evaluation (derivatives) at the accepted point.
+            for m in 0..n_modules {
+                self.blocks[m].shape = self.trial[m].shape;
+            }
+            evaluate_all(self, modules, stiffness, self.central)?;
+        }
+        Err(OrigamiError::NotConverged {
+            iterations: settings.max_iterations,
+            kkt_residual: last_kkt,
+            violation: last_violation,
+            reason: "iteration limit".into(),
+        })
+    }
+
+    fn diagonals_of(&self, x: &[f64], modules: &[ModuleGeometry], m: usize) -> [f64; 3] {
+        let rest = modules[m].diagonal_rest_lengths();
+        [0, 1, 2].map(|i| match self.var_of[m][i] {
+            Some(v) => x[v] * rest[i],
+            None => rest[i],
+        })
+    }
+
+    fn evaluate_trial(&mut self, modules: &[ModuleGeometry], stiffness: &[[f64; 3]]) -> Result<()> {
+        for m in 0..modules.len() {
+            let b = self.diagonals_of(&self.x_trial, modules, m);
+            let shape = modules[m].try_shape(&b, &self.blocks[m].shape)?;
+            let e = crate::energy::module_energy(&modules[m], &stiffness[m], &shape);
+            self.trial[m].shape = shape;
+            self.trial[m].energy = e;
+            self.trial[m].delta = modules[m].central_tendon_displacement(&shape);
+            self.trial[m].clearance = modules[m].plate_clearances(&shape);
+        }
+        Ok(())
+    }
+
+    fn violation_of(
+        &self,
+        x: &[f64],
+        blocks: &[BlockEval],
+        modules: &[ModuleGeometry],
+        tendons: TendonModel,
+        b_ref: f64,
+    ) -> f64 {
+        let mut v: f64 = 0.0;
+        match tendons {
+            TendonModel::Central { displacement } => {
+                let total: f64 = blocks.iter().map(|b| b.delta).sum();
+                v = v.max((total - displacement).abs() / b_ref);
+            }
+            TendonModel::Three { displacements } => {
+                for (side, d) in displacements.iter().enumerate() {
+                    let limit: f64 = modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum::<f64>() - d;
+                    let used: f64 = (0..modules.len()).map(|m| self.diagonals_of(x, modules, m)[side]).sum();
+                    v = v.max((used - limit).max(0.0) / b_ref);
+                }
+            }
+        }
+        if self.plates {
+            for b in blocks {
+                for c in b.clearance {
+                    v = v.max((-c).max(0.0) / b_ref);
+                }
+            }
+        }
+        v
+    }
+
+    fn violation(&self, modules: &[ModuleGeometry], tendons: TendonModel, b_ref: f64) -> f64 {
+        self.violation_of(&self.x, &self.blocks, modules, tendons, b_ref)
+    }
+
+    fn trial_violation(&self, modules: &[ModuleGeometry], tendons: TendonModel, b_ref: f64) -> f64 {
+        self.violation_of(&self.x_trial, &self.trial, modules, tendons, b_ref)
+    }
+
+    fn assemble(&mut self, modules: &[ModuleGeometry], tendons: TendonModel, b_ref: f64, f_scale: f64, radius: f64) {
+        let n_plate_rows = if self.plates { 6 * modules.len() } else { 0 };
+        let bound0 = self.n_eq + self.n_tendon_rows + n_plate_rows;
+        let mut p_k = 0;
+        let mut a_k = 0;
+        for m in 0..modules.len() {
+            let blk = &self.blocks[m];
+            let rest = modules[m].diagonal_rest_lengths();
+            let mut h = blk.hess / f_scale;
+            if self.central {
+                h += blk.delta_hess * (self.eq_multiplier / b_ref);
+            }
+            let h = project_psd(&h, 1e-9);
+            for i in 0..3 {
+                let Some(v) = self.var_of[m][i] else { continue };
+                for k in 0..=i {
+                    if self.var_of[m][k].is_some() {
+                        self.p_mat.nzval[p_k] = h[(k, i)] + if k == i { 1e-12 } else { 0.0 };
+                        p_k += 1;
+                    }
+                }
+                self.q_vec[v] = blk.grad[i] / f_scale;
+                if self.central {
+                    self.a_mat.nzval[a_k] = blk.delta_grad[i] / b_ref;
+                } else {
+                    self.a_mat.nzval[a_k] = rest[i] / b_ref;
+                }
+                a_k += 1;
+                if self.plates {
+                    for c in 0..6 {
+                        self.a_mat.nzval[a_k] = -blk.clearance_jac[c][i] / b_ref;
+                        a_k += 1;
+                    }
+                }
+                self.a_mat.nzval[a_k] = 1.0;
+                self.a_mat.nzval[a_k + 1] = -1.0;
+                a_k += 2;
+                self.b_vec[bound0 + 2 * v] = (1.0 - self.x[v]).min(radius);
+                self.b_vec[bound0 + 2 * v + 1] = (self.x[v] - self.lower[v]).min(radius);
+            }
+        }
+        match tendons {
+            TendonModel::Central { displacement } => {
+                let total: f64 = self.blocks.iter().map(|b| b.delta).sum();
+                self.b_vec[0] = (displacement - total) / b_ref;
+            }
+            TendonModel::Three { displacements } => {
+                for (side, d) in displacements.iter().enumerate() {
+                    let limit: f64 = modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum::<f64>() - d;
+                    let used: f64 = (0..modules.len()).map(|m| self.diagonals_of(&self.x, modules, m)[side]).sum();
+                    self.b_vec[self.n_eq + side] = (limit - used) / b_ref;
+                }
+            }
+        }
+        if self.plates {
+            for m in 0..modules.len() {
+                for c in 0..6 {
+                    self.b_vec[self.n_eq + self.n_tendon_rows + 6 * m + c] = self.blocks[m].clearance[c] / b_ref;
+                }
+            }
+        }
+    }
+
+    fn solve_qp(&mut self) -> Result<SolverStatus> {
+        let mut reuse = false;
+        if let Some(solver) = self.solver.as_mut() {
+            reuse = solver.update_P(&self.p_mat.nzval).is_ok()
+                && solver.update_q(&self.q_vec).is_ok()
+                && solver.update_A(&self.a_mat.nzval).is_ok()
+                && solver.update_b(&self.b_vec).is_ok();
+        }
+        if !reuse {
+            let solver =
+                DefaultSolver::new(&self.p_mat, &self.q_vec, &self.a_mat, &self.b_vec, &self.cones, qp_settings())
+                    .map_err(|e| OrigamiError::NotConverged {
+                        iterations: 0,
+                        kkt_residual: f64::NAN,
+                        violation: f64::NAN,
+                        reason: format!("clarabel setup failed: {e}"),
+                    })?;
+            self.solver = Some(solver);
+        }
+        let Some(solver) = self.solver.as_mut() else {
+            return Ok(SolverStatus::NumericalError);
+        };
+        solver.solve();
+        let status = solver.solution.status;
+        self.p.copy_from_slice(&solver.solution.x);
+        self.z.copy_from_slice(&solver.solution.z);
+        Ok(status)
+    }
+
+    /// `|| g + A' z ||_inf` relative to the gradient scale, plus complementarity
+    /// `max |z_i s_i|` over the inequality rows at the current point (trust region excluded).
+    fn kkt_residual(&self, modules: &[ModuleGeometry], _b_ref: f64, f_scale: f64) -> f64 {
+        let mut stationarity = self.q_vec.clone();
+        let a = &self.a_mat;
+        for col in 0..self.n_vars {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                stationarity[col] += a.nzval[k] * self.z[a.rowval[k]];
+            }
+        }
+        let g_scale = self.q_vec.iter().fold(1.0_f64, |acc, g| acc.max(g.abs()));
+        let stat = stationarity.iter().fold(0.0_f64, |acc, s| acc.max(s.abs())) / g_scale;
+        // Complementarity against the true (not trust-region) slacks.
+        let n_plate_rows = if self.plates { 6 * modules.len() } else { 0 };
+        let bound0 = self.n_eq + self.n_tendon_rows + n_plate_rows;
+        let mut comp = 0.0_f64;
+        for r in self.n_eq..bound0 {
+            comp = comp.max((self.z[r] * self.b_vec[r]).abs());
+        }
+        for v in 0..self.n_vars {
+            comp = comp.max((self.z[bound0 + 2 * v] * (1.0 - self.x[v])).abs());
+            comp = comp.max((self.z[bound0 + 2 * v + 1] * (self.x[v] - self.lower[v])).abs());
+        }
+        let _ = f_scale;
+        stat + comp / g_scale
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solution(
+        &self,
+        modules: &[ModuleGeometry],
+        stiffness: &[[f64; 3]],
+        b_ref: f64,
+        f_scale: f64,
+        iterations: usize,
+        kkt_residual: f64,
+        violation: f64,
+    ) -> ChainSolution {
+        let shapes: Vec<ModuleShape> = self.blocks.iter().map(|b| b.shape).collect();
+        let energy =
+            shapes.iter().enumerate().map(|(m, s)| crate::energy::module_energy(&modules[m], &stiffness[m], s)).sum();
+        // Multipliers are in units of scaled energy per scaled length: z * f_scale / b_ref
+        // is a force (N).
+        // A tendon whose diagonals all sit at their rest length carries no tension: the upper
+        // bounds hold them (the interior-point split between a bound and the tendon row is
+        // arbitrary there).
+        let tensions = if self.central {
+            vec![self.z[0] * f_scale / b_ref]
+        } else {
+            (0..3)
+                .map(|side| {
+                    let all_rest = (0..modules.len()).all(|m| match self.var_of[m][side] {
+                        Some(v) => self.x[v] >= 1.0 - 1e-12,
+                        None => true,
+                    });
+                    let slack_row = self.b_vec[self.n_eq + side] > 1e-9;
+                    if all_rest || slack_row { 0.0 } else { (self.z[self.n_eq + side] * f_scale / b_ref).max(0.0) }
+                })
+                .collect()
+        };
+        ChainSolution { shapes, energy, convergence: Convergence { iterations, kkt_residual, violation }, tensions }
+    }
+}
+
+fn project_psd(h: &Matrix3<f64>, floor: f64) -> Matrix3<f64> {
+    let sym = (h + h.transpose()) * 0.5;
+    let eig = SymmetricEigen::new(sym);
+    let vals = eig.eigenvalues.map(|l| l.max(floor));
+    eig.eigenvectors * Matrix3::from_diagonal(&vals) * eig.eigenvectors.transpose()
+}
+
+/// Evaluates every module at `sqp.x` with derivatives; `blocks[m].shape` is the branch guess.
+fn evaluate_all(
+    sqp: &mut ChainSqp,
+    modules: &[ModuleGeometry],
+    stiffness: &[[f64; 3]],
+    delta_hessian: bool,
+) -> Result<()> {
+    for m in 0..modules.len() {
+        let b = sqp.diagonals_of(&sqp.x, modules, m);
+        let guess = sqp.blocks[m].shape;
+        let free = sqp.free[m];
+        evaluate_block(&modules[m], &stiffness[m], &free, &b, &guess, delta_hessian, &mut sqp.blocks[m])?;
+    }
+    let mut grad = std::mem::take(&mut sqp.grad);
+    for m in 0..modules.len() {
+        for i in 0..3 {
+            if let Some(v) = sqp.var_of[m][i] {
+                grad[v] = sqp.blocks[m].grad[i];
+            }
+        }
+    }
+    sqp.grad = grad;
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_block(
+    geometry: &ModuleGeometry,
+    stiffness: &[f64; 3],
+    free: &[bool; 3],
+    diagonals: &[f64; 3],
+    guess: &ModuleShape,
+    delta_hessian: bool,
+    out: &mut BlockEval,
+) -> Result<()> {
+    let rest = geometry.diagonal_rest_lengths();
+    let shape = geometry.try_shape(diagonals, guess)?;
+    let rot = geometry.tube_rotations(&shape);
+    let k_t = geometry.tube_stiffness();
+    let mut energy = 0.5 * k_t * rot.iter().map(|r| r.norm_squared()).sum::<f64>();
+    let mut grad = [0.0; 3];
+    let mut hess = Matrix3::zeros();
+    for i in 0..3 {
+        let (v, d1, d2) = acos_squared(diagonals[i] / rest[i]);
+        energy += 2.0 * stiffness[i] * v;
+        if free[i] {
+            grad[i] = 2.0 * stiffness[i] * d1;
+            hess[(i, i)] = 2.0 * stiffness[i] * d2;
+        }
+    }
+    let delta = geometry.central_tendon_displacement(&shape);
+    let clearance = geometry.plate_clearances(&shape);
+    let mut jr = [[Vector3::zeros(); 12]; 3];
+    let mut delta_grad = [0.0; 3];
+    let mut clearance_jac = [[0.0; 3]; 6];
+    let mut delta_plus = [0.0; 3];
+    let mut delta_minus = [0.0; 3];
+    for i in 0..3 {
+        if !free[i] {
+            continue;
+        }
+        let mut bp = *diagonals;
+        let mut bm = *diagonals;
+        bp[i] += FD_STEP * rest[i];
+        bm[i] -= FD_STEP * rest[i];
+        let sp = geometry.try_shape(&bp, &shape)?;
+        let sm = geometry.try_shape(&bm, &shape)?;
+        let (rp, rm) = (geometry.tube_rotations(&sp), geometry.tube_rotations(&sm));
+        for t in 0..12 {
+            jr[i][t] = (rp[t] - rm[t]) / (2.0 * FD_STEP);
+        }
+        let (dp, dm) = (geometry.central_tendon_displacement(&sp), geometry.central_tendon_displacement(&sm));
+        delta_grad[i] = (dp - dm) / (2.0 * FD_STEP);
+        let (cp, cm) = (geometry.plate_clearances(&sp), geometry.plate_clearances(&sm));
+        for c in 0..6 {
+            clearance_jac[c][i] = (cp[c] - cm[c]) / (2.0 * FD_STEP);
+        }
+        if delta_hessian {
+            let mut bp = *diagonals;
+            let mut bm = *diagonals;
+            bp[i] += FD_STEP_HESSIAN * rest[i];
+            bm[i] -= FD_STEP_HESSIAN * rest[i];
+            delta_plus[i] = geometry.central_tendon_displacement(&geometry.try_shape(&bp, &shape)?);
+            delta_minus[i] = geometry.central_tendon_displacement(&geometry.try_shape(&bm, &shape)?);
+        }
+    }
+    if k_t > 0.0 {
+        for i in 0..3 {
+            for k in 0..3 {
+                if free[i] && free[k] {
+                    let jj: f64 = (0..12).map(|t| jr[i][t].dot(&jr[k][t])).sum();
+                    hess[(i, k)] += k_t * jj;
+                }
+            }
+            if free[i] {
+                grad[i] += k_t * (0..12).map(|t| jr[i][t].dot(&rot[t])).sum::<f64>();
+            }
+        }
+    }
+    let mut delta_hess = Matrix3::zeros();
+    if delta_hessian {
+        let h2 = FD_STEP_HESSIAN;
+        for i in 0..3 {
+            if !free[i] {
+                continue;
+            }
+            delta_hess[(i, i)] = (delta_plus[i] - 2.0 * delta + delta_minus[i]) / (h2 * h2);
+            for k in (i + 1)..3 {
+                if !free[k] {
+                    continue;
+                }
+                let eval = |si: f64, sk: f64| -> Result<f64> {
+                    let mut b = *diagonals;
+                    b[i] += si * h2 * rest[i];
+                    b[k] += sk * h2 * rest[k];
+                    Ok(geometry.central_tendon_displacement(&geometry.try_shape(&b, &shape)?))
+                };
+                let v = (eval(1.0, 1.0)? - eval(1.0, -1.0)? - eval(-1.0, 1.0)? + eval(-1.0, -1.0)?) / (4.0 * h2 * h2);
+                delta_hess[(i, k)] = v;
+                delta_hess[(k, i)] = v;
+            }
+        }
+    }
+    *out = BlockEval { shape, energy, grad, hess, delta, delta_grad, delta_hess, clearance, clearance_jac };
+    Ok(())
+}

@@ -1,0 +1,354 @@
+//! Three tension-only tendons along the diagonals (section 4.2.1).
+//!
+//! Shape `B` (Eq. 4.8): the 3N diagonal lengths, module by module. Stiffness `S` (Eq. 4.9):
+//! one continuous SVJ stiffness per diagonal. Tendon `i` runs in a zigzag along diagonal `i`
+//! of every module, so pulling it by `Delta_i` bounds the sum of those diagonals (Eq. 4.11):
+//! `sum_j b_i^j <= N b_ini - Delta_i`. The shape minimises the total energy (Eq. 4.12).
+
+use serde::Serialize;
+
+use crate::chain::{ModuleResult, compose_chain, end_effector};
+use crate::energy::acos_squared;
+use crate::error::{OrigamiError, Result, finite, positive};
+use crate::geometry::{MM, ModuleGeometry};
+use crate::kinematics::ModuleShape;
+use crate::sqp::{ChainSqp, Convergence, SolverSettings, TendonModel};
+
+/// A solved three-tendon configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ThreeTendonSolution {
+    /// `B`: 3N diagonal lengths, module by module, m.
+    pub diagonals: Vec<f64>,
+    /// Per-module results, bottom to top.
+    pub modules: Vec<ModuleResult>,
+    /// Centre of the top surface of the top plate in the base frame, m.
+    pub end_effector: [f64; 3],
+    /// Total energy, J.
+    pub energy: f64,
+    /// Tendon tensions (multipliers of Eq. 4.11), N.
+    pub tensions: [f64; 3],
+    /// Which tendons carry no tension.
+    pub slack: [bool; 3],
+    /// Solver report.
+    pub convergence: Convergence,
+    /// Which method produced it.
+    pub method: Method,
+    #[serde(skip)]
+    pub(crate) shapes: Vec<ModuleShape>,
+}
+
+impl ThreeTendonSolution {
+    /// The module shapes (warm start for the next solve).
+    pub fn shapes(&self) -> &[ModuleShape] {
+        &self.shapes
+    }
+}
+
+/// Solution method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+pub enum Method {
+    /// Pick [`Method::Separable`] when every tube stiffness is zero and the plates stay
+    /// clear, else [`Method::Sqp`].
+    #[default]
+    Auto,
+    /// Clarabel-based SQP (any tube stiffness, plate clearances as constraints).
+    Sqp,
+    /// The exact separable solution for zero tube stiffness: one convex one-dimensional
+    /// problem per tendon, equal marginal energy along each tendon.
+    Separable,
+}
+
+/// Reusable solver for one chain (allocation-free per solve in the separable path).
+#[derive(Debug)]
+pub struct ThreeTendonSolver {
+    modules: Vec<ModuleGeometry>,
+    sqp: ChainSqp,
+    settings: SolverSettings,
+    lower: Vec<[f64; 3]>,
+    scratch: Vec<f64>,
+}
+
+/// Tension below which a tendon counts as slack (N).
+pub const SLACK_TENSION: f64 = 1e-9;
+
+impl ThreeTendonSolver {
+    /// A solver for the chain `modules` (bottom to top, at least one).
+    pub fn try_new(modules: Vec<ModuleGeometry>) -> Result<Self> {
+        if modules.is_empty() {
+            return Err(OrigamiError::WrongLength { name: "modules", got: 0, expected: 1 });
+        }
+        let free = vec![[true; 3]; modules.len()];
+        let sqp = ChainSqp::new(&modules, &free, false, true);
+        let lower = (0..modules.len()).map(|m| [0, 1, 2].map(|i| sqp.lower_bound(m, i).unwrap_or(0.0))).collect();
+        let n = modules.len();
+        // The tendon rows are linear and the bounds keep the kinematics closed, so no trust
+        // region beyond the bounds is needed (a large cold-start pull stays feasible).
+        let settings = SolverSettings { trust_radius: 1.0, ..SolverSettings::default() };
+        Ok(Self { modules, sqp, settings, lower, scratch: vec![0.0; n] })
+    }
+
+    /// Replaces the SQP settings.
+    pub fn with_settings(mut self, settings: SolverSettings) -> Self {
+        self.settings = settings;
+        self
+    }
+
+    /// The modules.
+    pub fn modules(&self) -> &[ModuleGeometry] {
+        &self.modules
+    }
+
+    /// Number of modules.
+    pub fn n_modules(&self) -> usize {
+        self.modules.len()
+    }
+
+    /// The rest shapes.
+    pub fn rest_shapes(&self) -> Vec<ModuleShape> {
+        self.modules.iter().map(|g| g.rest_shape()).collect()
+    }
+
+    /// Largest displacement of each tendon the link bounds allow, m.
+    pub fn reach(&self) -> [f64; 3] {
+        [0, 1, 2].map(|side| {
+            self.modules
+                .iter()
+                .enumerate()
+                .map(|(m, g)| g.diagonal_rest_lengths()[side] * (1.0 - self.lower[m][side]))
+                .sum()
+        })
+    }
+
+    fn check(&self, stiffness: &[f64], displacements: &[f64; 3]) -> Result<Vec<[f64; 3]>> {
+        let n = self.modules.len();
+        if stiffness.len() != 3 * n {
+            return Err(OrigamiError::WrongLength { name: "stiffness", got: stiffness.len(), expected: 3 * n });
+        }
+        for s in stiffness {
+            positive("stiffness", *s)?;
+        }
+        let reach = self.reach();
+        for (i, d) in displacements.iter().enumerate() {
+            finite("tendon displacement", *d)?;
+            if *d > reach[i] {
+                return Err(OrigamiError::BeyondReach { tendon: i, requested_mm: d / MM, max_mm: reach[i] / MM });
+            }
+        }
+        Ok(stiffness.chunks(3).map(|c| [c[0], c[1], c[2]]).collect())
+    }
+
+    /// Minimum-energy shape for stiffness `S` (3N entries, N·m/rad) and tendon displacements
+    /// `D` (m), warm-started from `warm` (a previous solution's shapes) when given.
+    pub fn solve(
+        &mut self,
+        stiffness: &[f64],
+        displacements: [f64; 3],
+        warm: Option<&[ModuleShape]>,
+        method: Method,
+    ) -> Result<ThreeTendonSolution> {
+        let stiff = self.check(stiffness, &displacements)?;
+        let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
+        let use_separable = match method {
+            Method::Separable => true,
+            Method::Sqp => false,
+            Method::Auto => no_tubes,
+        };
+        if use_separable {
+            if method == Method::Separable && !no_tubes {
+                return Err(OrigamiError::InvalidInput {
+                    name: "method",
+                    value: 0.0,
+                    reason: "the separable solution needs zero tube stiffness",
+                });
+            }
+            let sol = self.solve_separable_checked(&stiff, &displacements, warm)?;
+            let clear =
+                self.modules.iter().zip(&sol.shapes).all(|(g, s)| g.plate_clearances(s).iter().all(|c| *c >= -1e-12));
+            if clear || method == Method::Separable {
+                return Ok(sol);
+            }
+        }
+        let rest;
+        let start = match warm {
+            Some(w) if w.len() == self.modules.len() => w,
+            _ => {
+                rest = self.rest_shapes();
+                &rest
+            }
+        };
+        let sol = self.sqp.solve(&self.modules, &stiff, TendonModel::Three { displacements }, start, &self.settings)?;
+        let tensions = [sol.tensions[0], sol.tensions[1], sol.tensions[2]];
+        Ok(self.package(sol.shapes, sol.energy, tensions, sol.convergence, Method::Sqp))
+    }
+
+    fn package(
+        &self,
+        shapes: Vec<ModuleShape>,
+        energy: f64,
+        tensions: [f64; 3],
+        convergence: Convergence,
+        method: Method,
+    ) -> ThreeTendonSolution {
+        let modules = compose_chain(&self.modules, &shapes);
+        let ee = end_effector(&modules);
+        ThreeTendonSolution {
+            diagonals: shapes.iter().flat_map(|s| s.diagonals).collect(),
+            end_effector: [ee.x, ee.y, ee.z],
+            energy,
+            tensions,
+            slack: tensions.map(|t| t <= SLACK_TENSION),
+            convergence,
+            method,
+            modules,
+            shapes,
+        }
+    }
+
+    fn solve_separable_checked(
+        &mut self,
+        stiff: &[[f64; 3]],
+        displacements: &[f64; 3],
+        warm: Option<&[ModuleShape]>,
+    ) -> Result<ThreeTendonSolution> {
+        let n = self.modules.len();
+        let mut diagonals = vec![[0.0; 3]; n];
+        let mut tensions = [0.0; 3];
+        let mut iterations = 0;
+        let mut kkt: f64 = 0.0;
+        for side in 0..3 {
+            let (t, it, res) = self.separable_side(stiff, side, displacements[side]);
+            tensions[side] = t;
+            iterations = iterations.max(it);
+            kkt = kkt.max(res);
+            for m in 0..n {
+                diagonals[m][side] = self.scratch[m];
+            }
+        }
+        let mut shapes = Vec::with_capacity(n);
+        let mut energy = 0.0;
+        for m in 0..n {
+            let guess = match warm {
+                Some(w) if w.len() == n => w[m],
+                _ => self.modules[m].rest_shape(),
+            };
+            let shape = self.modules[m].try_shape(&diagonals[m], &guess)?;
+            energy += crate::energy::module_energy(&self.modules[m], &stiff[m], &shape);
+            shapes.push(shape);
+        }
+        let conv = Convergence { iterations, kkt_residual: kkt, violation: 0.0 };
+        Ok(self.package(shapes, energy, tensions, conv, Method::Separable))
+    }
+
+    /// One tendon of the separable problem: minimise `sum_j 2 s_j acos(b_j / b_ini_j)^2`
+    /// subject to `sum_j b_j <= L`. Writes the lengths to `scratch`; returns the tension
+    /// `lambda` (N), the Newton iterations and the relative KKT residual.
+    fn separable_side(&mut self, stiff: &[[f64; 3]], side: usize, displacement: f64) -> (f64, usize, f64) {
+        let n = self.modules.len();
+        let rest: f64 = self.modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum();
+        let limit = rest - displacement;
+        if displacement <= 0.0 {
+            for m in 0..n {
+                self.scratch[m] = self.modules[m].diagonal_rest_lengths()[side];
+            }
+            return (0.0, 0, 0.0);
+        }
+        // b_j(lambda): 2 s_j g'(x_j) / b_ini_j = -lambda, with x_j = 1 while
+        // lambda <= 4 s_j / b_ini_j (a diagonal stays straight until the tension beats its
+        // marginal energy at rest).
+        let modules = &self.modules;
+        let lower = &self.lower;
+        let length_at = |lambda: f64, m: usize| -> (f64, f64) {
+            let b_ini = modules[m].diagonal_rest_lengths()[side];
+            let s = stiff[m][side];
+            let target = lambda * b_ini / (2.0 * s); // = -g'(x) >= 2
+            let x_min = lower[m][side];
+            if target <= 2.0 {
+                return (b_ini, 0.0);
+            }
+            // -g'(x) is decreasing in x; solve -g'(x) = target on [x_min, 1] by safeguarded
+            // Newton.
+            let (mut lo, mut hi) = (x_min, 1.0);
+            if -acos_squared(x_min).1 <= target {
+                return (x_min * b_ini, 0.0);
+            }
+            let mut x = 0.5 * (lo + hi);
+            for _ in 0..100 {
+                let (_, d1, d2) = acos_squared(x);
+                let f = -d1 - target;
+                if f > 0.0 {
+                    lo = x
+                } else {
+                    hi = x
+                }
+                let mut next = x + f / d2;
+                if next.is_nan() || next <= lo || next >= hi {
+                    next = 0.5 * (lo + hi);
+                }
+                if (next - x).abs() < 1e-15 {
+                    x = next;
+                    break;
+                }
+                x = next;
+            }
+            let d2 = acos_squared(x).2;
+            // dx/dlambda = -(b_ini / 2s) / g''(x)
+            (x * b_ini, -(b_ini / (2.0 * s)) / d2 * b_ini)
+        };
+        // Outer: sum_j b_j(lambda) = limit, decreasing in lambda.
+        let mut lam_lo = 0.0;
+        let mut lam_hi =
+            (0..n).map(|m| 4.0 * stiff[m][side] / modules[m].diagonal_rest_lengths()[side]).fold(0.0_f64, f64::max)
+                * 2.0;
+        while (0..n).map(|m| length_at(lam_hi, m).0).sum::<f64>() > limit {
+            lam_hi *= 4.0;
+            if lam_hi > 1e30 {
+                break;
+            }
+        }
+        let mut lambda = 0.5 * (lam_lo + lam_hi);
+        let mut iterations = 0;
+        for _ in 0..200 {
+            iterations += 1;
+            let mut total = 0.0;
+            let mut slope = 0.0;
+            for m in 0..n {
+                let (b, db) = length_at(lambda, m);
+                total += b;
+                slope += db;
+            }
+            let f = total - limit;
+            if f.abs() < 1e-15 * rest {
+                break;
+            }
+            if f > 0.0 {
+                lam_lo = lambda
+            } else {
+                lam_hi = lambda
+            }
+            let mut next = if slope < 0.0 { lambda - f / slope } else { f64::NAN };
+            if next.is_nan() || next <= lam_lo || next >= lam_hi {
+                next = 0.5 * (lam_lo + lam_hi);
+            }
+            if (next - lambda).abs() <= 1e-15 * lambda {
+                lambda = next;
+                break;
+            }
+            lambda = next;
+        }
+        let mut residual: f64 = 0.0;
+        for m in 0..n {
+            let (b, _) = length_at(lambda, m);
+            self.scratch[m] = b;
+            let b_ini = modules[m].diagonal_rest_lengths()[side];
+            let x = b / b_ini;
+            if x < 1.0 && x > lower[m][side] {
+                // Stationarity: marginal energy equals the tension.
+                let marginal = -2.0 * stiff[m][side] * acos_squared(x).1 / b_ini;
+                residual = residual.max((marginal - lambda).abs() / lambda.max(1e-300));
+            }
+        }
+        let total: f64 = self.scratch.iter().sum();
+        residual = residual.max((total - limit).abs() / rest);
+        (lambda, iterations, residual)
+    }
+}

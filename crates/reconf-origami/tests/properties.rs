@@ -1,0 +1,243 @@
+//! Symmetry, energy, KKT, slack and bad-input tests, plus property tests.
+#![allow(clippy::needless_range_loop)]
+
+use proptest::prelude::*;
+use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates};
+use reconf_origami::geometry::mirror_diagonal_index;
+use reconf_origami::{
+    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, OrigamiError, ThreeTendonSolver, TopFrame,
+};
+
+const MM: f64 = 1e-3;
+const K: f64 = 1e-3; // N·m/rad
+
+#[test]
+fn cw_and_ccw_modules_mirror() {
+    let ccw = ModuleGeometry::table21(Chirality::Ccw);
+    let cw = ModuleGeometry::table21(Chirality::Cw);
+    for index in 1..8 {
+        let soft = SvjStates::from_index(index);
+        let mut mirrored = [false; 3];
+        for i in 0..3 {
+            mirrored[mirror_diagonal_index(i)] = soft.0[i];
+        }
+        let mut a = CentralTendonSolver::try_new(vec![ccw.clone()], vec![soft], K).expect("solver");
+        let mut b = CentralTendonSolver::try_new(vec![cw.clone()], vec![SvjStates(mirrored)], K).expect("solver");
+        let sa = a.solve(3.0 * MM, None).expect("ccw");
+        let sb = b.solve(3.0 * MM, None).expect("cw");
+        let (ea, eb) = (sa.modules[0].euler_xyz, sb.modules[0].euler_xyz);
+        let (da, db) = (sa.modules[0].d, sb.modules[0].d);
+        assert!(
+            (ea[0] + eb[0]).abs() < 1e-6 && (ea[1] - eb[1]).abs() < 1e-6 && (ea[2] + eb[2]).abs() < 1e-6,
+            "{index}: {ea:?} {eb:?}"
+        );
+        assert!((da[0] - db[0]).abs() < 1e-9 && (da[1] + db[1]).abs() < 1e-9 && (da[2] - db[2]).abs() < 1e-9);
+        assert!((sa.energy - sb.energy).abs() <= 1e-9 * sa.energy.max(1e-12));
+    }
+    // The mirrored CCW geometry is the CW preset.
+    let m = ccw.try_mirrored().expect("mirror");
+    assert_eq!(m.chirality(), Chirality::Cw);
+    for i in 0..3 {
+        assert!((m.diagonal_rest_lengths()[i] - cw.diagonal_rest_lengths()[i]).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn cw_plus_ccw_pair_collapses_without_net_rotation() {
+    let pair = vec![ModuleGeometry::table21(Chirality::Cw), ModuleGeometry::table21(Chirality::Ccw)];
+    // Final shapes (Fig. 2.6): both modules collapsed.
+    let table = FinalShapeTable::try_new(&pair, K).expect("table");
+    assert_eq!(table.len(), 64);
+    let both = table.iter().find(|s| s.states[0] == 7 && s.states[1] == 7).expect("shape");
+    assert!((both.pose.rotation - nalgebra::Matrix3::identity()).abs().max() < 1e-6, "{:?}", both.pose.rotation);
+    assert!(both.pose.translation.x.abs() < 1e-8 && both.pose.translation.y.abs() < 1e-8);
+    let single = table.iter().find(|s| s.states[0] == 7 && s.states[1] == 0).expect("shape");
+    assert!(single.pose.euler_xyz()[2].abs() > 1.5, "one collapsed module does rotate");
+    // Along the way: the same pull on each module of the pair cancels the rotation too.
+    for d in [4.0, 12.0] {
+        let mut rot = nalgebra::Matrix3::<f64>::identity();
+        for g in &pair {
+            let mut s = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], K).expect("solver");
+            rot *= s.solve(d * MM, None).expect("solve").end_pose().rotation;
+        }
+        assert!((rot - nalgebra::Matrix3::identity()).abs().max() < 1e-6, "{rot:?}");
+    }
+}
+
+#[test]
+fn energy_is_zero_at_rest_and_never_negative() {
+    let g = ModuleGeometry::table21(Chirality::Ccw);
+    let rest = g.rest_shape();
+    assert_eq!(reconf_origami::energy::module_energy(&g, &[K; 3], &rest), 0.0);
+    let mut solver = CentralTendonSolver::try_new(vec![g], vec![SvjStates([true, true, false])], K).expect("solver");
+    let traj = solver.sweep(1.0 * MM, Some(10.0 * MM)).expect("sweep");
+    let mut last = 0.0;
+    for p in &traj.points {
+        assert!(p.energy >= 0.0);
+        assert!(p.energy >= last - 1e-15, "energy grows with the pull");
+        last = p.energy;
+        assert!(p.convergence.kkt_residual < 1e-7);
+    }
+}
+
+fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
+    (0..n)
+        .map(|m| {
+            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
+            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
+            spec.tube_stiffness = tube;
+            ModuleGeometry::try_new(&spec).expect("geometry")
+        })
+        .collect()
+}
+
+#[test]
+fn slack_tendons_leave_the_rest_shape() {
+    let mut solver = ThreeTendonSolver::try_new(chain(3, 5e-5)).expect("solver");
+    let s = vec![K; 9];
+    let sol = solver.solve(&s, [0.0, -2.0 * MM, -0.5 * MM], None, Method::Auto).expect("solve");
+    assert_eq!(sol.slack, [true; 3]);
+    assert!(sol.energy.abs() < 1e-15);
+    let rest = ModuleGeometry::table21(Chirality::Cw).diagonal_rest_lengths()[0];
+    assert!(sol.diagonals.iter().all(|b| (b - rest).abs() < 1e-12));
+    // One tendon pulled: the other two stay slack, pulled one carries tension.
+    let sol = solver.solve(&s, [5.0 * MM, 0.0, 0.0], None, Method::Auto).expect("solve");
+    assert!(!sol.slack[0] && sol.tensions[0] > 0.0);
+    assert!(sol.slack[1] && sol.slack[2], "{:?}", sol.tensions);
+    let used: f64 = (0..3).map(|m| sol.diagonals[3 * m]).sum();
+    assert!((3.0 * rest - used - 5.0 * MM).abs() < 1e-9);
+}
+
+#[test]
+fn sqp_matches_the_exact_separable_solution_without_tubes() {
+    for n in [1, 2, 5] {
+        let mut solver = ThreeTendonSolver::try_new(chain(n, 0.0)).expect("solver");
+        let s: Vec<f64> = (0..3 * n).map(|i| K * (0.4 + 0.37 * (i % 5) as f64)).collect();
+        let d = [6.0 * MM, 1.5 * MM, -MM];
+        let exact = solver.solve(&s, d, None, Method::Separable).expect("separable");
+        let sqp = solver.solve(&s, d, None, Method::Sqp).expect("sqp");
+        for (a, b) in exact.diagonals.iter().zip(&sqp.diagonals) {
+            assert!((a - b).abs() < 1e-7 * MM.max(*a), "n={n}: {a} vs {b}");
+        }
+        assert!((exact.energy - sqp.energy).abs() <= 1e-7 * exact.energy);
+        assert_eq!(exact.slack, sqp.slack);
+        for t in 0..3 {
+            assert!(
+                (exact.tensions[t] - sqp.tensions[t]).abs() <= 1e-5 * exact.tensions[t] + 1e-9,
+                "{:?} {:?}",
+                exact.tensions,
+                sqp.tensions
+            );
+        }
+        // Equal marginal energy on every moving diagonal of the pulled side.
+        let rest = solver.modules()[0].diagonal_rest_lengths()[0];
+        for m in 0..n {
+            let b = exact.diagonals[3 * m];
+            if b < rest * (1.0 - 1e-9) {
+                let x = b / rest;
+                let marginal = -2.0 * s[3 * m] * reconf_origami::energy::acos_squared(x).1 / rest;
+                assert!((marginal - exact.tensions[0]).abs() < 1e-9 * exact.tensions[0]);
+            }
+        }
+        assert!(sqp.convergence.kkt_residual < 1e-7 && exact.convergence.kkt_residual < 1e-9);
+    }
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 5e-5)).expect("solver");
+    let good = vec![K; 6];
+    let mut neg = good.clone();
+    neg[2] = -1.0;
+    assert!(matches!(solver.solve(&neg, [0.0; 3], None, Method::Auto), Err(OrigamiError::InvalidInput { .. })));
+    let mut zero = good.clone();
+    zero[0] = 0.0;
+    assert!(matches!(solver.solve(&zero, [0.0; 3], None, Method::Auto), Err(OrigamiError::InvalidInput { .. })));
+    assert!(matches!(
+        solver.solve(&good, [f64::NAN, 0.0, 0.0], None, Method::Auto),
+        Err(OrigamiError::InvalidInput { .. })
+    ));
+    assert!(matches!(solver.solve(&good[..5], [0.0; 3], None, Method::Auto), Err(OrigamiError::WrongLength { .. })));
+    assert!(matches!(
+        solver.solve(&good, [0.0, 200.0 * MM, 0.0], None, Method::Auto),
+        Err(OrigamiError::BeyondReach { tendon: 1, .. })
+    ));
+    // Impossible geometry.
+    let mut spec = ModuleGeometrySpec::table21(Chirality::Ccw, TopFrame::default());
+    spec.bottom_joints = [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.02, 0.0, 0.0]];
+    assert!(matches!(ModuleGeometry::try_new(&spec), Err(OrigamiError::ImpossibleGeometry(_))));
+    let mut spec = ModuleGeometrySpec::table21(Chirality::Ccw, TopFrame::default());
+    spec.rest_translation = [0.0, 0.0, -0.01];
+    assert!(ModuleGeometry::try_new(&spec).is_err());
+    spec.rest_translation = [0.0, 0.0, f64::NAN];
+    assert!(matches!(ModuleGeometry::try_new(&spec), Err(OrigamiError::InvalidInput { .. })));
+    let mut spec = ModuleGeometrySpec::table21(Chirality::Ccw, TopFrame::default());
+    spec.plate_circumradius = 0.0;
+    assert!(ModuleGeometry::try_new(&spec).is_err());
+    // Central tendon: stiffness <= 0, pull beyond reach, rigid module pulled.
+    let g = ModuleGeometry::table21(Chirality::Ccw);
+    assert!(CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], 0.0).is_err());
+    let mut c = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], K).expect("solver");
+    assert!(matches!(c.solve(50.0 * MM, None), Err(OrigamiError::BeyondReach { .. })));
+    let mut rigid = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([false; 3])], K).expect("solver");
+    assert!(matches!(rigid.solve(1.0 * MM, None), Err(OrigamiError::BeyondReach { .. })));
+    // Forward kinematics outside the closure range.
+    assert!(matches!(
+        g.try_shape(&[0.1 * MM, 52.0 * MM, 52.0 * MM], &g.rest_shape()),
+        Err(OrigamiError::NoPose { .. })
+    ));
+    assert!(g.try_shape(&[f64::NAN, 52.0 * MM, 52.0 * MM], &g.rest_shape()).is_err());
+}
+
+#[test]
+fn forward_kinematics_round_trips_and_keeps_link_lengths() {
+    let g = ModuleGeometry::table21(Chirality::Cw);
+    let shape = g.try_shape(&[45.0 * MM, 50.0 * MM, 40.0 * MM], &g.rest_shape()).expect("fk");
+    for i in 0..3 {
+        let q = shape.pose.transform_point(&g.top_joints()[i]);
+        assert!((q - shape.top_joints[i]).norm() < 1e-12);
+        assert!(((q - g.bottom_joints()[i]).norm() - g.vertical_lengths()[i]).abs() < 1e-12);
+        let (pb, qt) = g.diagonal_ends(i);
+        let b = (shape.top_joints[qt] - g.bottom_joints()[pb]).norm();
+        assert!((b - shape.diagonals[i]).abs() < 1e-12);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    #[test]
+    fn three_tendon_solutions_satisfy_the_kkt_conditions(
+        s in proptest::collection::vec(0.4f64..2.5, 6),
+        d in proptest::collection::vec(-3.0f64..12.0, 3),
+        tube in prop_oneof![Just(0.0), Just(5e-5)],
+    ) {
+        let mut solver = ThreeTendonSolver::try_new(chain(2, tube)).expect("solver");
+        let stiffness: Vec<f64> = s.iter().map(|v| v * K).collect();
+        let d = [d[0] * MM, d[1] * MM, d[2] * MM];
+        let sol = solver.solve(&stiffness, d, None, Method::Auto).expect("solve");
+        prop_assert!(sol.energy >= 0.0);
+        prop_assert!(sol.convergence.kkt_residual < 1e-7);
+        let rest = solver.modules()[0].diagonal_rest_lengths()[0];
+        for side in 0..3 {
+            let used: f64 = (0..2).map(|m| sol.diagonals[3 * m + side]).sum();
+            // Eq. 4.11 holds; a taut tendon meets it with equality.
+            prop_assert!(used <= 2.0 * rest - d[side] + 1e-9 * rest);
+            if !sol.slack[side] {
+                prop_assert!((used - (2.0 * rest - d[side])).abs() < 1e-8 * rest);
+            }
+            if d[side] > 1e-6 {
+                prop_assert!(!sol.slack[side]);
+            }
+            prop_assert!(sol.tensions[side] >= -1e-9);
+        }
+        for b in &sol.diagonals {
+            prop_assert!(*b <= rest * (1.0 + 1e-12) && *b > 0.0);
+        }
+        // Warm start from the solution reproduces it.
+        let again = solver.solve(&stiffness, d, Some(sol.shapes()), Method::Auto).expect("warm");
+        for (a, b) in sol.diagonals.iter().zip(&again.diagonals) {
+            prop_assert!((a - b).abs() < 1e-8 * rest);
+        }
+    }
+}
