@@ -1,0 +1,266 @@
+//! End-to-end test of the emulator firmware: boots it in `qemu-system-arm -M netduinoplus2`,
+//! connects over the emulated serial port (a pseudo-terminal), and checks the handshake, a
+//! tendon move, softening and releasing a joint, the host-silence watchdog, and QEMU's exit
+//! status after `Shutdown` (the firmware's own plant monitor decides it).
+//!
+//! Usage: `qemu_e2e FIRMWARE_ELF [QEMU_BINARY]`. Prints one line per check and a closing
+//! `N passed, M failed`; exits non-zero on any failure. Bounded in time: QEMU is killed after
+//! 90 s whatever happens.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use reconf_hw::protocol::{Board, Fault, HeaterMode, HeaterState, MotorState, PROTOCOL_VERSION};
+use reconf_hw::{Link, LinkConfig};
+
+const HARD_LIMIT: Duration = Duration::from_secs(90);
+
+struct Checks {
+    passed: u32,
+    failed: u32,
+}
+
+impl Checks {
+    fn check(&mut self, name: &str, ok: bool, detail: impl std::fmt::Display) {
+        if ok {
+            self.passed += 1;
+            println!("PASS {name}: {detail}");
+        } else {
+            self.failed += 1;
+            println!("FAIL {name}: {detail}");
+        }
+    }
+}
+
+/// Starts QEMU and returns it with the path of the pseudo-terminal of its second serial port
+/// (USART2, the firmware's host link).
+fn start_qemu(qemu: &str, elf: &str) -> Result<(Child, String), String> {
+    let mut child = Command::new(qemu)
+        .args(["-M", "netduinoplus2", "-display", "none", "-monitor", "none"])
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .args(["-serial", "null", "-serial", "pty", "-kernel", elf])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start {qemu}: {e}"))?;
+    let (sender, receiver) = mpsc::channel();
+    for stream in [
+        child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+        child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        let sender = sender.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                eprintln!("qemu: {line}");
+                if let Some(rest) = line.split("redirected to ").nth(1)
+                    && line.contains("serial1")
+                {
+                    let path = rest.split_whitespace().next().unwrap_or_default().to_owned();
+                    let _ = sender.send(path);
+                }
+            }
+        });
+    }
+    match receiver.recv_timeout(Duration::from_secs(10)) {
+        Ok(path) => Ok((child, path)),
+        Err(_) => {
+            let _ = child.kill();
+            Err("QEMU did not report its serial pseudo-terminal".into())
+        }
+    }
+}
+
+fn wait_exit(child: &mut Child, timeout: Duration) -> Option<i32> {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status.code().unwrap_or(-1));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
+    let info = link.info();
+    checks.check(
+        "handshake",
+        info.board == Board::Emulated && info.protocol_version == PROTOCOL_VERSION,
+        format_args!(
+            "board {:?}, protocol {}, firmware {}.{}.{}, {} motors, {} heaters, watchdog {} ms",
+            info.board,
+            info.protocol_version,
+            info.firmware_version[0],
+            info.firmware_version[1],
+            info.firmware_version[2],
+            info.n_motors,
+            info.n_heaters,
+            info.watchdog_timeout_ms
+        ),
+    );
+    link.arm()?;
+
+    // Soften the joint's SVJ (heater 0) while pulling its tendon (motor 0) to 15 mm at the
+    // thesis's walking motor speed, 18.6 mm/s.
+    let started = Instant::now();
+    link.set_heater(0, HeaterMode::Soften, Duration::from_millis(1000))?;
+    link.move_tendon(0, 0.015, 0.0186)?;
+    let mut soften_duty = 0.0_f32;
+    while started.elapsed() < Duration::from_secs(3) {
+        link.set_heater(0, HeaterMode::Soften, Duration::from_millis(1000))?;
+        link.pump_for(Duration::from_millis(200))?;
+        for tel in link.take_telemetry() {
+            soften_duty = soften_duty.max(tel.heaters[0].duty);
+        }
+    }
+    let t = link.wait_motor_settled(0, Duration::from_secs(3))?;
+    let m = t.motors[0];
+    checks.check(
+        "tendon to 15 mm",
+        m.state == MotorState::Holding && (m.position_m - 0.015).abs() < 0.0005,
+        format_args!("{:?} at {:.2} mm", m.state, m.position_m * 1e3),
+    );
+    let h = t.heaters[0];
+    checks.check(
+        "joint softening",
+        h.state == HeaterState::Softening && soften_duty > 0.05 && h.phase_energy_j > 5.0,
+        format_args!(
+            "{:?}, duty {:.4}, {:.1} J in {:.1} s, {:.1} °C",
+            h.state,
+            soften_duty,
+            h.phase_energy_j,
+            h.phase_on_s,
+            h.temperature_c.unwrap_or(f32::NAN)
+        ),
+    );
+
+    // Keep it soft with the hold current, then switch off and release the tendon.
+    link.heat_for(0, HeaterMode::Hold, Duration::from_millis(600), |_| {})?;
+    link.move_tendon(0, 0.0, 0.0186)?;
+    let t = link.wait_for("the release", Duration::from_secs(4), |t| {
+        t.motors[0].state == MotorState::Holding && t.motors[0].position_m.abs() < 0.0005
+    })?;
+    checks.check(
+        "joint released",
+        t.heaters[0].duty == 0.0 && t.heaters[0].state == HeaterState::Cooling && t.motors[0].position_m.abs() < 0.0005,
+        format_args!(
+            "heater {:?} duty {}, tendon at {:.2} mm",
+            t.heaters[0].state,
+            t.heaters[0].duty,
+            t.motors[0].position_m * 1e3
+        ),
+    );
+
+    // Go silent with a heater on and a motor holding: the watchdog must trip after 500 ms.
+    link.set_heater(1, HeaterMode::Soften, Duration::from_millis(2000))?;
+    link.move_tendon(2, 0.01, 0.02)?;
+    let silent_from = Instant::now();
+    let mut tripped_after = None;
+    let mut on_before_trip = false;
+    let deadline = silent_from + Duration::from_millis(1200);
+    while Instant::now() < deadline {
+        link.listen_silently(Duration::from_millis(10))?;
+        for tel in link.take_telemetry() {
+            match tel.fault {
+                None => on_before_trip |= tel.heaters[1].duty > 0.0,
+                Some(_) if tripped_after.is_none() => {
+                    let all_off = tel.heaters.iter().all(|h| h.duty == 0.0) && tel.motors.iter().all(|m| m.duty == 0.0);
+                    tripped_after = Some((silent_from.elapsed(), tel.fault, all_off));
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    let ok = matches!(tripped_after, Some((after, Some(Fault::HostSilence), true))
+        if after >= Duration::from_millis(450) && after <= Duration::from_millis(800));
+    checks.check(
+        "watchdog trips on host silence",
+        ok && on_before_trip,
+        format_args!("first fault telemetry {tripped_after:?}, heater on before: {on_before_trip}"),
+    );
+    let status = link.status()?;
+    checks.check(
+        "status shows the latched fault",
+        status.telemetry.fault == Some(Fault::HostSilence) && !status.telemetry.armed && status.host_silence_ms >= 500,
+        format_args!(
+            "fault {:?}, armed {}, silence {} ms",
+            status.telemetry.fault, status.telemetry.armed, status.host_silence_ms
+        ),
+    );
+    link.arm()?;
+    let status = link.status()?;
+    checks.check(
+        "re-arm clears the fault",
+        status.telemetry.fault.is_none() && status.telemetry.armed,
+        format_args!("fault {:?}", status.telemetry.fault),
+    );
+    checks.check(
+        "telemetry and frames",
+        link.bad_frames() == 0,
+        format_args!(
+            "{} telemetry messages lost, {} bad frames from the device, {} bad frames at the device",
+            link.lost_telemetry(),
+            link.bad_frames(),
+            status.telemetry.rx_bad_frames
+        ),
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let mut args = std::env::args().skip(1);
+    let Some(elf) = args.next() else {
+        eprintln!("usage: qemu_e2e FIRMWARE_ELF [QEMU_BINARY]");
+        return ExitCode::from(2);
+    };
+    let qemu = args.next().unwrap_or_else(|| "qemu-system-arm".into());
+    let started = Instant::now();
+    let mut checks = Checks { passed: 0, failed: 0 };
+    let (mut child, pty) = match start_qemu(&qemu, &elf) {
+        Ok(x) => x,
+        Err(e) => {
+            checks.check("qemu boots", false, e);
+            println!("{} passed, {} failed", checks.passed, checks.failed);
+            return ExitCode::FAILURE;
+        }
+    };
+    // The hard limit: a watchdog thread kills QEMU, which makes every port read fail.
+    let pid = child.id();
+    std::thread::spawn(move || {
+        std::thread::sleep(HARD_LIMIT);
+        eprintln!("hard time limit reached: killing QEMU");
+        let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+    });
+    let config = LinkConfig { handshake_attempts: 40, ..LinkConfig::default() };
+    match Link::open(&pty, config) {
+        Ok(mut link) => {
+            if let Err(e) = run(&mut link, &mut checks) {
+                checks.check("link", false, format_args!("{e}"));
+            }
+            let r = link.shutdown();
+            checks.check("shutdown acknowledged", r.is_ok(), format_args!("{r:?}"));
+        }
+        Err(e) => checks.check("handshake", false, format_args!("{e}")),
+    }
+    match wait_exit(&mut child, Duration::from_secs(10)) {
+        Some(code) => checks.check(
+            "qemu exit status",
+            code == 0,
+            format_args!("{code} (0: the firmware's plant monitor saw no violation)"),
+        ),
+        None => {
+            let _ = child.kill();
+            let _ = child.wait();
+            checks.check("qemu exit status", false, "QEMU did not exit after shutdown");
+        }
+    }
+    println!("e2e took {:.1} s", started.elapsed().as_secs_f64());
+    println!("{} passed, {} failed", checks.passed, checks.failed);
+    if checks.failed == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE }
+}

@@ -1,0 +1,181 @@
+//! Controller firmware for the reconf robots on an STM32F405.
+//!
+//! A thin board layer around the hardware-independent `reconf-control` crate:
+//!
+//! * `control` (priority 2, every 10 ms): reads the encoders (and temperatures), runs
+//!   [`reconf_control::Controller::tick`], applies the motor and heater duties.
+//! * `uart_rx` (interrupt, priority 3): moves received bytes into a queue.
+//! * `comms` (priority 1): decodes frames, answers requests, sends telemetry every 50 ms.
+//!
+//! Two builds: the board (default) with PWM, timer-encoder and watchdog peripherals
+//! (`board.rs`), and `--features qemu` for QEMU's `netduinoplus2` machine with the simulated
+//! plant in place of pins (`emulated.rs`). Outputs are off at reset, in the panic handler, on
+//! host silence and on every fault.
+#![no_std]
+#![no_main]
+
+#[cfg(not(feature = "qemu"))]
+mod board;
+#[cfg(not(feature = "qemu"))]
+use board as io;
+#[cfg(feature = "qemu")]
+mod emulated;
+#[cfg(feature = "qemu")]
+use emulated as io;
+
+use reconf_control::Instant;
+use rtic_monotonics::systick::prelude::*;
+
+systick_monotonic!(Mono, 1_000);
+
+/// Size of the receive queue between the UART interrupt and the comms task.
+pub const RX_QUEUE: usize = 1024;
+/// Telemetry period (ms).
+pub const TELEMETRY_PERIOD_MS: u64 = 50;
+
+const fn parse_u8(s: &str) -> u8 {
+    let b = s.as_bytes();
+    let mut i = 0;
+    let mut v: u32 = 0;
+    while i < b.len() {
+        v = v * 10 + (b[i] - b'0') as u32;
+        i += 1;
+    }
+    if v > 255 { 255 } else { v as u8 }
+}
+
+/// Firmware version, from the package version.
+pub const FIRMWARE_VERSION: [u8; 3] = [
+    parse_u8(env!("CARGO_PKG_VERSION_MAJOR")),
+    parse_u8(env!("CARGO_PKG_VERSION_MINOR")),
+    parse_u8(env!("CARGO_PKG_VERSION_PATCH")),
+];
+
+fn now() -> Instant {
+    Instant::from_ms(Mono::now().duration_since_epoch().as_millis())
+}
+
+#[panic_handler]
+fn panic(_info: &core::panic::PanicInfo) -> ! {
+    cortex_m::interrupt::disable();
+    io::emergency_off();
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[rtic::app(device = stm32f4xx_hal::pac, peripherals = true, dispatchers = [EXTI1, EXTI2])]
+mod app {
+    use heapless::spsc::{Consumer, Producer, Queue};
+    use reconf_control::{Controller, ControllerConfig};
+    use reconf_protocol::{DeviceMessage, FrameDecoder, Request, encode_to_array};
+    use rtic_monotonics::systick::prelude::*;
+    use stm32f4xx_hal::pac::USART2;
+    use stm32f4xx_hal::prelude::*;
+    use stm32f4xx_hal::serial::{Rx, Tx};
+
+    use super::{FIRMWARE_VERSION, Mono, RX_QUEUE, TELEMETRY_PERIOD_MS, io, now};
+
+    #[shared]
+    struct Shared {
+        controller: Controller,
+    }
+
+    #[local]
+    struct Local {
+        rx: Rx<USART2>,
+        tx: Tx<USART2>,
+        producer: Producer<'static, u8, RX_QUEUE>,
+        consumer: Consumer<'static, u8, RX_QUEUE>,
+        decoder: FrameDecoder<Request>,
+        plant: io::Plant,
+    }
+
+    #[init(local = [queue: Queue<u8, RX_QUEUE> = Queue::new()])]
+    fn init(cx: init::Context) -> (Shared, Local) {
+        // Outputs are driven off first thing, before clocks or anything else.
+        let (serial, plant, systick_hz) = io::init(cx.device);
+        Mono::start(cx.core.SYST, systick_hz);
+        let (tx, mut rx) = serial.split();
+        rx.listen();
+        let (producer, consumer) = cx.local.queue.split();
+        let config = ControllerConfig::standard(io::BOARD, FIRMWARE_VERSION);
+        control::spawn().ok();
+        comms::spawn().ok();
+        (
+            Shared { controller: Controller::new(config) },
+            Local { rx, tx, producer, consumer, decoder: FrameDecoder::default(), plant },
+        )
+    }
+
+    #[idle]
+    fn idle(_: idle::Context) -> ! {
+        loop {
+            cortex_m::asm::wfi();
+        }
+    }
+
+    #[task(binds = USART2, local = [rx, producer], priority = 3)]
+    fn uart_rx(cx: uart_rx::Context) {
+        while let Ok(byte) = cx.local.rx.read() {
+            // A full queue drops the byte; the decoder resynchronises at the next frame.
+            let _ = cx.local.producer.enqueue(byte);
+        }
+    }
+
+    #[task(shared = [controller], local = [plant], priority = 2)]
+    async fn control(mut cx: control::Context) {
+        let period_us = cx.shared.controller.lock(|c| c.config().control_period_us);
+        let period = u64::from(period_us / 1000).max(1).millis();
+        let dt_s = period_us as f32 * 1e-6;
+        let mut next = Mono::now();
+        loop {
+            let t = now();
+            let inputs = cx.local.plant.read();
+            let outputs = cx.shared.controller.lock(|c| c.tick(t, &inputs));
+            cx.local.plant.apply(&outputs, dt_s, t);
+            next += period;
+            Mono::delay_until(next).await;
+        }
+    }
+
+    fn send(tx: &mut Tx<USART2>, message: &DeviceMessage) {
+        if let Ok((frame, n)) = encode_to_array(message) {
+            for &byte in &frame[..n] {
+                let _ = nb::block!(tx.write(byte));
+            }
+        }
+    }
+
+    #[task(shared = [controller], local = [tx, consumer, decoder], priority = 1)]
+    async fn comms(mut cx: comms::Context) {
+        let mut next_telemetry = Mono::now();
+        loop {
+            while let Some(byte) = cx.local.consumer.dequeue() {
+                match cx.local.decoder.push(byte) {
+                    Some(Ok(request)) => {
+                        let t = now();
+                        io::note_host_frame(t);
+                        let (reply, shutdown) = cx
+                            .shared
+                            .controller
+                            .lock(|c| (c.handle(&request, t), c.shutdown_requested()));
+                        send(cx.local.tx, &DeviceMessage::Reply(reply));
+                        if shutdown {
+                            Mono::delay(200u64.millis()).await;
+                            io::on_shutdown();
+                        }
+                    }
+                    Some(Err(_)) => cx.shared.controller.lock(|c| c.note_bad_frame()),
+                    None => {}
+                }
+            }
+            if Mono::now() >= next_telemetry {
+                let telemetry = cx.shared.controller.lock(|c| c.telemetry());
+                send(cx.local.tx, &DeviceMessage::Telemetry(telemetry));
+                next_telemetry += TELEMETRY_PERIOD_MS.millis();
+            }
+            Mono::delay(1u64.millis()).await;
+        }
+    }
+}
