@@ -8,6 +8,7 @@
 //! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr).
 
 mod bistable;
+mod origami;
 mod output;
 mod plot;
 mod progress;
@@ -53,6 +54,10 @@ enum Command {
     /// Run the main job on the built-in thesis prototype and write plots.
     Demo(bistable::DemoArgs),
     // -- command variants: origami module (chapter 2/4) --
+    /// Origami stack: minimum-energy shape for SVJ states/stiffness and tendon displacement(s).
+    SolveShape(origami::SolveShapeArgs),
+    /// Origami stack: all 8^N final shapes (top-plate position and normal), like Fig. 2.6.
+    EnumerateShapes(origami::EnumerateArgs),
     // -- command variants: hardware link --
 }
 
@@ -69,6 +74,8 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => bistable::calibrate(args),
         Command::Demo(args) => bistable::demo(args),
         // -- dispatch: origami --
+        Command::SolveShape(args) => origami::solve_shape(args),
+        Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
         // -- dispatch: hardware --
     };
     output::finish(result)

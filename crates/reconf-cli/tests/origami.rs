@@ -1,0 +1,182 @@
+//! `reconf-cli solve-shape` and `enumerate-shapes` from the outside: the JSON interface
+//! scripts rely on, batch mode, exit codes.
+
+use std::io::Write as _;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_reconf-cli")).args(args).output().expect("run reconf-cli")
+}
+
+fn json(args: &[&str]) -> Value {
+    let out = cli(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("one JSON document")
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+}
+
+fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("reconf-origami-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::File::create(&path).and_then(|mut f| f.write_all(text.as_bytes())).expect("write");
+    path
+}
+
+const STACK: &str = r#"
+[[modules]]
+chirality = "CW"
+
+[[modules]]
+chirality = "CCW"
+k_tube_nm_per_rad = 0.0
+"#;
+
+#[test]
+fn three_tendon_json_fields() {
+    let stack = temp_file("stack.toml", STACK);
+    let v = json(&[
+        "solve-shape",
+        "--stack",
+        stack.to_str().expect("path"),
+        "--tendons",
+        "three",
+        "--stiffness",
+        "1,1.5,2,0.8,1,1.2",
+        "--tendon-mm",
+        "6,0,-1",
+        "--format",
+        "json",
+    ]);
+    let b = floats(&v["diagonals_mm"]);
+    assert_eq!(b.len(), 6);
+    // Eq. 4.11 with equality on the pulled side: b1 + b4 = 2 * 52.752 - 6.
+    assert!((b[0] + b[3] - (2.0 * 52.751982 - 6.0)).abs() < 1e-4, "{b:?}");
+    assert_eq!(v["slack"], serde_json::json!([false, true, true]));
+    assert!(v["energy_j"].as_f64().expect("energy") > 0.0);
+    assert_eq!(floats(&v["end_effector_mm"]).len(), 3);
+    let modules = v["modules"].as_array().expect("modules");
+    assert_eq!(modules.len(), 2);
+    assert_eq!(floats(&modules[0]["euler_xyz_rad"]).len(), 3);
+    assert_eq!(floats(&modules[1]["d_mm"]).len(), 3);
+    assert!(v["convergence"]["kkt_residual"].as_f64().expect("kkt") < 1e-6);
+}
+
+#[test]
+fn center_tendon_final_reproduces_t_m1() {
+    let v = json(&["solve-shape", "--chirality", "CCW", "--soft", "0,0,1", "--final", "--format", "json"]);
+    assert_eq!(v["end"], "BranchLost");
+    let m = &v["modules"][0];
+    let e = floats(&m["euler_xyz_rad"]);
+    let d = floats(&m["d_mm"]);
+    for (a, b) in e.iter().zip([-1.01, 0.12, 0.83]) {
+        assert!((a - b).abs() < 0.01, "{e:?}");
+    }
+    for (a, b) in d.iter().zip([-26.26, 12.16, 15.01]) {
+        assert!((a - b).abs() < 0.1, "{d:?}");
+    }
+    let one = json(&["solve-shape", "--chirality", "CCW", "--soft", "1,1,1", "--tendon-mm", "5", "--format", "json"]);
+    let d = floats(&one["modules"][0]["d_mm"]);
+    assert!(d[0].abs() < 1e-6 && d[1].abs() < 1e-6 && (d[2] - 33.5).abs() < 1e-3, "{d:?}");
+}
+
+#[test]
+fn batch_prints_one_result_per_line() {
+    let stack = temp_file("batch-stack.toml", STACK);
+    let lines = "{\"stiffness\": [1,1,1,1,1,1], \"tendon_mm\": [1,0,0]}\n\
+                 {\"stiffness\": [1,1,1,1,1,1], \"tendon_mm\": [3,2,0]}\n\
+                 {\"stiffness\": [1,1,1,1,0,1], \"tendon_mm\": [3,2,0]}\n";
+    let batch = temp_file("batch.jsonl", lines);
+    let out = cli(&[
+        "solve-shape",
+        "--stack",
+        stack.to_str().expect("path"),
+        "--tendons",
+        "three",
+        "--batch",
+        batch.to_str().expect("path"),
+    ]);
+    assert!(out.status.success());
+    let rows: Vec<Value> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    assert_eq!(rows.len(), 3);
+    assert_eq!(floats(&rows[0]["diagonals_mm"]).len(), 6);
+    assert_eq!(rows[1]["slack"], serde_json::json!([false, false, true]));
+    assert!(rows[2]["error"].as_str().expect("error").contains("stiffness"));
+}
+
+#[test]
+fn enumerate_shapes_counts_8_to_the_n() {
+    let out = cli(&["enumerate-shapes", "--modules", "2", "--format", "csv"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(text.lines().count(), 1 + 64);
+    let v = json(&["enumerate-shapes", "--modules", "1", "--format", "json"]);
+    assert_eq!(v["count"], 8);
+    let rest = &v["shapes"][0];
+    assert_eq!(rest["states"], serde_json::json!([0]));
+    assert!((floats(&rest["position_mm"])[2] - 50.5).abs() < 1e-9);
+}
+
+#[test]
+fn bad_input_exit_codes() {
+    assert_eq!(cli(&["solve-shape", "--soft", "1,1", "--tendon-mm", "3"]).status.code(), Some(2));
+    assert_eq!(cli(&["solve-shape", "--soft", "1,1,1", "--tendon-mm", "60"]).status.code(), Some(3));
+    assert_eq!(
+        cli(&["solve-shape", "--tendons", "three", "--stiffness", "1,0,1", "--tendon-mm", "1,0,0"]).status.code(),
+        Some(2)
+    );
+    assert_eq!(
+        cli(&["solve-shape", "--tendons", "three", "--stiffness", "1,1,1", "--tendon-mm", "nan,0,0"]).status.code(),
+        Some(2)
+    );
+    let bad = temp_file("bad.toml", "[[modules]]\nchirality = \"up\"\n");
+    assert_eq!(
+        cli(&["solve-shape", "--stack", bad.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "1"])
+            .status
+            .code(),
+        Some(2)
+    );
+    let collinear = temp_file(
+        "collinear.toml",
+        "[[modules]]\nchirality = \"CW\"\nbottom_joints_mm = [[0,0,0],[10,0,0],[20,0,0]]\n",
+    );
+    let out =
+        cli(&["solve-shape", "--stack", collinear.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("collinear"));
+}
+
+#[test]
+fn plots_are_written() {
+    let dir = std::env::temp_dir().join(format!("reconf-origami-plots-{}", std::process::id()));
+    let stack_svg = dir.join("stack.svg");
+    let scatter_svg = dir.join("scatter.svg");
+    assert!(
+        cli(&[
+            "solve-shape",
+            "--modules",
+            "2",
+            "--soft",
+            "1,1,1,0,0,1",
+            "--tendon-mm",
+            "4",
+            "--plot",
+            stack_svg.to_str().expect("path")
+        ])
+        .status
+        .success()
+    );
+    assert!(
+        cli(&["enumerate-shapes", "--modules", "1", "--plot", scatter_svg.to_str().expect("path")]).status.success()
+    );
+    for p in [stack_svg, scatter_svg] {
+        let text = std::fs::read_to_string(&p).expect("svg");
+        assert!(text.starts_with("<svg") || text.contains("<svg"));
+    }
+}
