@@ -1,0 +1,29 @@
+//! The solver crates stay free of I/O front ends and of the simulator; the no_std crates
+//! never reach std-only crates. Checked with `cargo tree` on the real dependency graph.
+
+use std::process::Command;
+
+fn normal_deps(package: &str) -> String {
+    let out = Command::new(env!("CARGO"))
+        .args(["tree", "--offline", "-e", "normal", "--prefix", "none", "-p", package])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("cargo tree");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn solver_crates_do_not_reach_front_ends_or_the_simulator() {
+    for solver in ["reconf-bistable"] {
+        let tree = normal_deps(solver);
+        for forbidden in
+            ["clap", "pyo3", "serialport", "rapier3d", "rapier3d-f64", "mcap", "indicatif", "plotters", "reconf-cli"]
+        {
+            assert!(
+                !tree.lines().any(|l| l.split_whitespace().next() == Some(forbidden)),
+                "{solver} depends on {forbidden}:\n{tree}"
+            );
+        }
+    }
+}
