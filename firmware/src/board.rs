@@ -37,20 +37,10 @@ pub const BOARD: Board = Board::Stm32f405;
 
 /// Motor and heater outputs, encoders and the hardware watchdog.
 pub struct Plant {
-    motor_pwm: (
-        ErasedChannel<TIM1>,
-        ErasedChannel<TIM1>,
-        ErasedChannel<TIM1>,
-        ErasedChannel<TIM1>,
-        ErasedChannel<TIM10>,
-    ),
+    motor_pwm:
+        (ErasedChannel<TIM1>, ErasedChannel<TIM1>, ErasedChannel<TIM1>, ErasedChannel<TIM1>, ErasedChannel<TIM10>),
     motor_dir: [AnyPin<Output>; N_MOTORS],
-    heater_pwm: (
-        ErasedChannel<TIM12>,
-        ErasedChannel<TIM12>,
-        ErasedChannel<TIM13>,
-        ErasedChannel<TIM14>,
-    ),
+    heater_pwm: (ErasedChannel<TIM12>, ErasedChannel<TIM12>, ErasedChannel<TIM13>, ErasedChannel<TIM14>),
     encoders: (Qei<TIM2>, Qei<TIM3>, Qei<TIM4>, Qei<TIM5>, Qei<TIM8>),
     extenders: [CountExtender; N_MOTORS],
     iwdg: IndependentWatchdog,
@@ -133,15 +123,11 @@ pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32) {
     let raw = raw_counts(&encoders);
     let extenders = raw.map(CountExtender::new);
 
-    let serial = match Serial::new(
-        dp.USART2,
-        (gpioa.pa2, gpioa.pa3),
-        Config::default().baudrate(115_200.bps()),
-        &mut rcc,
-    ) {
-        Ok(s) => s,
-        Err(_) => panic!("USART2 configuration"),
-    };
+    let serial =
+        match Serial::new(dp.USART2, (gpioa.pa2, gpioa.pa3), Config::default().baudrate(115_200.bps()), &mut rcc) {
+            Ok(s) => s,
+            Err(_) => panic!("USART2 configuration"),
+        };
 
     let mut iwdg = IndependentWatchdog::new(dp.IWDG);
     iwdg.start(100.millis());

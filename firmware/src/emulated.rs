@@ -43,15 +43,11 @@ pub struct Plant {
 pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32) {
     let mut rcc = dp.RCC.constrain();
     let gpioa = dp.GPIOA.split(&mut rcc);
-    let serial = match Serial::new(
-        dp.USART2,
-        (gpioa.pa2, gpioa.pa3),
-        Config::default().baudrate(115_200.bps()),
-        &mut rcc,
-    ) {
-        Ok(s) => s,
-        Err(_) => panic!("USART2 configuration"),
-    };
+    let serial =
+        match Serial::new(dp.USART2, (gpioa.pa2, gpioa.pa3), Config::default().baudrate(115_200.bps()), &mut rcc) {
+            Ok(s) => s,
+            Err(_) => panic!("USART2 configuration"),
+        };
     let config = ControllerConfig::standard(BOARD, crate::FIRMWARE_VERSION);
     let plant = Plant {
         sim: SimPlant::new(&config),

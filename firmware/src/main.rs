@@ -156,10 +156,8 @@ mod app {
                     Some(Ok(request)) => {
                         let t = now();
                         io::note_host_frame(t);
-                        let (reply, shutdown) = cx
-                            .shared
-                            .controller
-                            .lock(|c| (c.handle(&request, t), c.shutdown_requested()));
+                        let (reply, shutdown) =
+                            cx.shared.controller.lock(|c| (c.handle(&request, t), c.shutdown_requested()));
                         send(cx.local.tx, &DeviceMessage::Reply(reply));
                         if shutdown {
                             Mono::delay(200u64.millis()).await;

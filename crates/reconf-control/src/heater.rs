@@ -154,8 +154,9 @@ pub struct HeaterChannel {
     phase: Phase,
     lease_until: Instant,
     phase_start: Instant,
-    phase_energy_j: f32,
-    phase_on_s: f32,
+    // Integer micro-joules and microseconds: exact accumulation over long phases.
+    phase_energy_uj: u64,
+    phase_on_us: u64,
     duty: f32,
     last_tick: Option<Instant>,
     soften_blocked_until: Instant,
@@ -163,6 +164,11 @@ pub struct HeaterChannel {
     start_temperature_c: Option<f32>,
     temperature_c: Option<f32>,
     now: Instant,
+    /// What the output does since the last tick (a phase ended by a command between two
+    /// ticks is still on until the next tick).
+    output_phase: Phase,
+    /// The duty applied since the last tick, for the energy and on-time accounts.
+    output_duty: f32,
 }
 
 impl HeaterChannel {
@@ -173,8 +179,8 @@ impl HeaterChannel {
             phase: Phase::Off,
             lease_until: Instant(0),
             phase_start: Instant(0),
-            phase_energy_j: 0.0,
-            phase_on_s: 0.0,
+            phase_energy_uj: 0,
+            phase_on_us: 0,
             duty: 0.0,
             last_tick: None,
             soften_blocked_until: Instant(0),
@@ -182,6 +188,8 @@ impl HeaterChannel {
             start_temperature_c: None,
             temperature_c: None,
             now: Instant(0),
+            output_phase: Phase::Off,
+            output_duty: 0.0,
         }
     }
 
@@ -226,12 +234,17 @@ impl HeaterChannel {
             }
             (HeaterMode::Soften, _) | (HeaterMode::Hold, _) => {
                 self.end_phase(now, false);
-                self.phase = if mode == HeaterMode::Soften { Phase::Softening } else { Phase::Holding };
-                self.phase_start = now;
-                self.phase_energy_j = 0.0;
-                self.phase_on_s = 0.0;
+                let phase = if mode == HeaterMode::Soften { Phase::Softening } else { Phase::Holding };
+                self.phase = phase;
                 self.lease_until = lease_until;
-                self.start_temperature_c = self.temperature_c;
+                // Off and on again between two ticks is no new phase: the output never went
+                // off, so the on-time and energy of the running phase carry on.
+                if self.output_phase != phase {
+                    self.phase_start = now;
+                    self.phase_energy_uj = 0;
+                    self.phase_on_us = 0;
+                    self.start_temperature_c = self.temperature_c;
+                }
             }
         }
         Ok(())
@@ -259,10 +272,10 @@ impl HeaterChannel {
     /// One control period at `now`, with the next period `period_s` long and the sensor
     /// reading (if any); returns the duty to apply until the next tick.
     pub fn tick(&mut self, now: Instant, period_s: f32, temperature_c: Option<f32>) -> Result<f32, HeaterFault> {
-        let dt = self.last_tick.map_or(0.0, |t| now.s_since(t));
-        if self.duty > 0.0 {
-            self.phase_energy_j += self.duty * self.config.full_power_w() * dt;
-            self.phase_on_s += dt;
+        let dt_us = self.last_tick.map_or(0, |t| now.us_since(t));
+        if self.output_duty > 0.0 {
+            self.phase_energy_uj += energy_uj(self.output_duty * self.config.full_power_w(), dt_us);
+            self.phase_on_us += dt_us;
         }
         self.last_tick = Some(now);
         self.now = now;
@@ -279,12 +292,16 @@ impl HeaterChannel {
                 };
             if too_hot || lost_sensor || no_rise {
                 self.end_phase(now, true);
+                self.output_phase = Phase::Off;
+                self.output_duty = 0.0;
                 return Err(HeaterFault::ThermalRunaway);
             }
         }
         let (level, max_on_s, budget_j) = match self.phase {
             Phase::Off => {
                 self.duty = 0.0;
+                self.output_phase = Phase::Off;
+                self.output_duty = 0.0;
                 return Ok(0.0);
             }
             Phase::Softening => {
@@ -293,14 +310,17 @@ impl HeaterChannel {
             Phase::Holding => (self.config.hold_duty(), self.config.max_hold_s, self.config.hold_energy_budget_j),
         };
         let period = if period_s.is_finite() && period_s > 0.0 { period_s } else { 0.0 };
-        let next_energy = self.phase_energy_j + level * self.config.full_power_w() * period;
+        let period_us = s_to_us(period);
+        let next_energy_uj = self.phase_energy_uj + energy_uj(level * self.config.full_power_w(), period_us);
         if now.plus_us(s_to_us(period)) > self.lease_until {
             self.end_phase(now, false);
-        } else if self.phase_on_s + period > max_on_s || next_energy > budget_j {
+        } else if self.phase_on_us + period_us > s_to_us(max_on_s) || next_energy_uj > joules_to_uj(budget_j) {
             self.end_phase(now, true);
         } else {
             self.duty = level;
         }
+        self.output_phase = if self.duty > 0.0 { self.phase } else { Phase::Off };
+        self.output_duty = self.duty;
         Ok(self.duty)
     }
 
@@ -320,8 +340,8 @@ impl HeaterChannel {
         HeaterTelemetry {
             state,
             duty: self.duty,
-            phase_energy_j: self.phase_energy_j,
-            phase_on_s: self.phase_on_s,
+            phase_energy_j: self.phase_energy_uj as f32 * 1e-6,
+            phase_on_s: self.phase_on_us as f32 * 1e-6,
             lease_left_ms,
             temperature_c: self.temperature_c,
         }
@@ -331,6 +351,18 @@ impl HeaterChannel {
     pub fn is_on(&self) -> bool {
         self.phase != Phase::Off
     }
+}
+
+/// Energy (µJ, rounded up) of `power_w` for `dt_us`.
+fn energy_uj(power_w: f32, dt_us: u64) -> u64 {
+    let uj = f64::from(power_w) * dt_us as f64;
+    if uj.is_finite() && uj > 0.0 { libm::ceil(uj) as u64 } else { 0 }
+}
+
+/// A budget in joules as whole micro-joules (rounded down).
+fn joules_to_uj(j: f32) -> u64 {
+    let uj = f64::from(j) * 1e6;
+    if uj.is_finite() && uj > 0.0 { libm::floor(uj) as u64 } else { 0 }
 }
 
 #[cfg(test)]

@@ -83,9 +83,9 @@ impl Instant {
     }
 }
 
-/// Seconds to whole microseconds (negative and NaN give 0).
+/// Seconds to the nearest whole microsecond (negative and NaN give 0).
 pub fn s_to_us(seconds: f32) -> u64 {
-    if seconds.is_finite() && seconds > 0.0 { (seconds * 1e6) as u64 } else { 0 }
+    if seconds.is_finite() && seconds > 0.0 { libm::round(f64::from(seconds) * 1e6) as u64 } else { 0 }
 }
 
 pub(crate) fn clamp(x: f32, lo: f32, hi: f32) -> f32 {

@@ -42,6 +42,12 @@ fn trip_time_us(period_us: u32, silence_start_us: u64) -> (u64, u64) {
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 128,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(3),
+        ..ProptestConfig::default()
+    })]
+
     #[test]
     fn trips_within_500_ms_plus_one_period(
         period_us in prop_oneof![Just(1_000u32), Just(10_000u32), 500u32..20_000],

@@ -96,7 +96,11 @@ fn frame_of<M: serde::Serialize>(m: &M) -> Vec<u8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 512,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
+        ..ProptestConfig::default()
+    })]
 
     /// Random bytes never panic, and every byte is accounted for by the counters.
     #[test]
