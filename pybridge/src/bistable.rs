@@ -6,7 +6,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use reconf_bistable::error::{NearestFeasible, Target};
 use reconf_bistable::units::{deg_to_rad, j_to_mj, m_to_mm, mj_to_j, mm_to_m, rad_to_deg};
-use reconf_bistable::{BistableModule, EnergyLandscape, Equilibria, ModuleSpec, Tuning, inverse, phase};
+use reconf_bistable::{
+    BistableModule, EnergyLandscape, Equilibria, ModuleSpec, Tuning, calibration, feasible, inverse, phase, series,
+};
 
 use crate::errors;
 
@@ -189,6 +191,122 @@ pub fn phase_diagram<'py>(
     Ok(d)
 }
 
+/// Feasible-region curves 1-8 (Fig. 3.7): a list of dicts with `id`, `description` and numpy
+/// arrays `theta_in_deg`, `lc_mm`, `theta_l_deg`, `theta_r_deg`, `barrier_left_mj`,
+/// `barrier_right_mj` (NaN where a value does not exist, e.g. theta_r on curve 7).
+#[pyfunction]
+#[pyo3(signature = (samples=60, module=None))]
+pub fn feasible_region<'py>(
+    py: Python<'py>,
+    samples: usize,
+    module: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let m = module_from(py, module)?;
+    let regions = py.detach(|| feasible::feasible_regions(&m, samples)).map_err(|e| errors::bistable(py, e))?;
+    let list = PyList::empty(py);
+    let col = |f: &dyn Fn(&feasible::RegionPoint) -> Option<f64>, c: &feasible::Curve| -> Vec<f64> {
+        c.points.iter().map(|p| f(p).unwrap_or(f64::NAN)).collect()
+    };
+    for c in &regions.curves {
+        let d = PyDict::new(py);
+        d.set_item("id", c.id)?;
+        d.set_item("description", c.description)?;
+        d.set_item("theta_in_deg", PyArray1::from_vec(py, col(&|p| Some(rad_to_deg(p.tuning.theta_in)), c)))?;
+        d.set_item("lc_mm", PyArray1::from_vec(py, col(&|p| Some(m_to_mm(p.tuning.l_c)), c)))?;
+        d.set_item("theta_l_deg", PyArray1::from_vec(py, col(&|p| p.theta_l.map(rad_to_deg), c)))?;
+        d.set_item("theta_r_deg", PyArray1::from_vec(py, col(&|p| p.theta_r.map(rad_to_deg), c)))?;
+        d.set_item("barrier_left_mj", PyArray1::from_vec(py, col(&|p| p.barrier_left.map(j_to_mj), c)))?;
+        d.set_item("barrier_right_mj", PyArray1::from_vec(py, col(&|p| p.barrier_right.map(j_to_mj), c)))?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+/// Two modules in series, both resting `start` ("left" or "right"): which transitions first.
+/// Each module is `(theta_in_deg, lc_mm)`.
+#[pyfunction]
+#[pyo3(signature = (module_1, module_2, start="left", module=None))]
+pub fn arm_sequence<'py>(
+    py: Python<'py>,
+    module_1: (f64, f64),
+    module_2: (f64, f64),
+    start: &str,
+    module: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = module_from(py, module)?;
+    let well = match start {
+        "left" => series::Well::Left,
+        "right" => series::Well::Right,
+        other => {
+            return Err(errors::InvalidParameterError::new_err(format!(
+                "start must be 'left' or 'right', got {other:?}"
+            )));
+        }
+    };
+    let t1 = Tuning::from_deg_mm(module_1.0, module_1.1);
+    let t2 = Tuning::from_deg_mm(module_2.0, module_2.1);
+    for t in [t1, t2] {
+        m.tuning_box.check(t).map_err(|e| errors::bistable(py, e))?;
+    }
+    let seq = series::predict([(&m, t1), (&m, t2)], well).map_err(|e| errors::bistable(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("first_by_barrier", seq.first_by_barrier)?;
+    d.set_item("first_by_moment", seq.first_by_moment)?;
+    d.set_item("shapes", &seq.shapes)?;
+    d.set_item("barriers_mj", seq.escapes.map(|e| j_to_mj(e.barrier)).to_vec())?;
+    d.set_item("critical_moments_nmm", seq.escapes.map(|e| e.critical_moment * 1e3).to_vec())?;
+    Ok(d)
+}
+
+/// Least-squares fit of `params` (module-file keys) to `observations` ("thesis-forward",
+/// "thesis-inverse"): fitted values with standard deviations, residuals, chi².
+#[pyfunction]
+#[pyo3(signature = (params=vec!["l_e_mm".to_string(), "l_in_mm".to_string()], observations="thesis-forward", module=None))]
+pub fn calibrate<'py>(
+    py: Python<'py>,
+    params: Vec<String>,
+    observations: &str,
+    module: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = module_from(py, module)?;
+    let params: Vec<calibration::Param> = params
+        .iter()
+        .map(|k| calibration::Param::from_key(k))
+        .collect::<Result<_, _>>()
+        .map_err(|e| errors::bistable(py, e))?;
+    let obs = match observations {
+        "thesis-forward" => calibration::published::forward(),
+        "thesis-inverse" => calibration::published::inverse(),
+        other => {
+            return Err(errors::InvalidParameterError::new_err(format!(
+                "observations must be 'thesis-forward' or 'thesis-inverse', got {other:?}"
+            )));
+        }
+    };
+    let fit = py.detach(|| calibration::calibrate(&m, &params, &obs)).map_err(|e| errors::bistable(py, e))?;
+    let d = PyDict::new(py);
+    let fitted = PyDict::new(py);
+    for p in &fit.parameters {
+        fitted.set_item(p.name, (p.value, p.std_dev))?;
+    }
+    d.set_item("parameters", fitted)?;
+    let rows = PyList::empty(py);
+    for r in &fit.residuals {
+        let row = PyDict::new(py);
+        row.set_item("label", &r.label)?;
+        row.set_item("unit", r.unit)?;
+        row.set_item("observed", r.observed)?;
+        row.set_item("model", r.model)?;
+        row.set_item("sigma", r.sigma)?;
+        row.set_item("normalized", r.normalized)?;
+        rows.append(row)?;
+    }
+    d.set_item("residuals", rows)?;
+    d.set_item("chi2", fit.chi2)?;
+    d.set_item("dof", fit.dof)?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(forward_el, m)?)?;
     m.add_function(wrap_pyfunction!(energy_landscape, m)?)?;
@@ -196,5 +314,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(inverse_el_single, m)?)?;
     m.add_function(wrap_pyfunction!(inverse_el_barriers, m)?)?;
     m.add_function(wrap_pyfunction!(phase_diagram, m)?)?;
+    m.add_function(wrap_pyfunction!(feasible_region, m)?)?;
+    m.add_function(wrap_pyfunction!(arm_sequence, m)?)?;
+    m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     Ok(())
 }

@@ -111,3 +111,37 @@ def test_phase_diagram_grid():
 def test_errors_share_one_base_class():
     for exc in (reconf.InvalidParameterError, reconf.InfeasibleError, reconf.ConvergenceError):
         assert issubclass(exc, Exception)
+
+
+def test_feasible_region_curves():
+    curves = reconf.feasible_region(30)
+    assert [c["id"] for c in curves] == list(range(1, 9))
+    c4 = curves[3]
+    assert np.all(c4["barrier_right_mj"] < 1e-6) and np.all(c4["barrier_left_mj"] > 0)
+    c6 = curves[5]
+    np.testing.assert_allclose(c6["theta_l_deg"], -c6["theta_r_deg"], atol=1e-9)
+    assert np.all(np.isnan(curves[6]["theta_r_deg"]))
+
+
+def test_arm_sequence_c_d_e():
+    seq = reconf.arm_sequence((-88.4, 13.4), (0.0, 21.2))
+    assert seq["shapes"] == "C -> D -> E" and seq["first_by_barrier"] == 2
+    with pytest.raises(reconf.InvalidParameterError):
+        reconf.arm_sequence((-88.4, 13.4), (0.0, 21.2), start="up")
+
+
+def test_calibration_from_python():
+    fit = reconf.calibrate()
+    le, le_sd = fit["parameters"]["l_e_mm"]
+    assert abs(le - 19.98) < 0.01 and 0 < le_sd < 0.5
+    assert fit["dof"] == 4 and len(fit["residuals"]) == 6
+
+
+def test_stubs_match_the_native_module():
+    import ast
+    import pathlib
+
+    stub = pathlib.Path(reconf.__file__).with_name("_native.pyi").read_text()
+    declared = {n.name for n in ast.parse(stub).body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    exported = {name for name in dir(reconf._native) if not name.startswith("_")}
+    assert declared == exported

@@ -1,6 +1,8 @@
 //! The solver crates stay free of I/O front ends and of the simulator; the no_std crates
 //! never reach std-only crates. Checked with `cargo tree` on the real dependency graph.
 
+#![allow(clippy::unwrap_used)] // test helpers: a failed unwrap is a failed test
+
 use std::process::Command;
 
 fn normal_deps(package: &str) -> String {

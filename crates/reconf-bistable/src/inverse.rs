@@ -421,8 +421,21 @@ fn newton_polish(module: &BistableModule, start: Tuning, left: f64, right: f64) 
 }
 
 /// The reachable target closest to `objective` (deg or mJ distance) and its tuning.
+/// An unreachable target's nearest point lies on the region's boundary (curves 1-5 of
+/// Fig. 3.7), so those are searched densely beside the grid-seeded Nelder-Mead optimum.
 fn nearest(module: &BistableModule, objective: Objective) -> Result<Option<NearestFeasible>> {
-    let best = minimise(module, objective, 4)?.into_iter().min_by(|a, b| a.1.total_cmp(&b.1));
+    let mut best = minimise(module, objective, 4)?.into_iter().min_by(|a, b| a.1.total_cmp(&b.1));
+    let regions = crate::feasible::feasible_regions(module, 400)?;
+    for curve in regions.curves.iter().filter(|c| c.id <= 5) {
+        for p in &curve.points {
+            let eq = solve_unboxed(module, p.tuning)?;
+            if let Some(d) = objective.distance(&eq)
+                && best.is_none_or(|(_, bd)| d < bd)
+            {
+                best = Some((p.tuning, d));
+            }
+        }
+    }
     let Some((tuning, _)) = best else { return Ok(None) };
     let eq = solve_unboxed(module, tuning)?;
     Ok(objective.achieved(&eq).map(|target| NearestFeasible { target, tuning }))

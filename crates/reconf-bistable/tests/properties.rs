@@ -1,5 +1,7 @@
 //! Property tests of the forward and inverse solvers (fixed seeds via proptest's defaults).
 
+#![allow(clippy::unwrap_used)] // test helpers: a failed unwrap is a failed test
+
 use proptest::prelude::*;
 use reconf_bistable::phase::{boundary_at, phase_grid};
 use reconf_bistable::units::{deg_to_rad, mm_to_m};

@@ -4,6 +4,8 @@
 //! L_e, L_in carry about 0.05 / 0.1 mm of uncertainty, so a reproduced barrier must lie
 //! within 0.06 mJ and the symmetric threshold within 0.05 mm of the printed value.
 
+#![allow(clippy::unwrap_used)] // test helpers: a failed unwrap is a failed test
+
 use reconf_bistable::calibration::{Param, calibrate, published};
 use reconf_bistable::phase::symmetric_threshold_lc;
 use reconf_bistable::units::{deg_to_rad, j_to_mj, m_to_mm, rad_to_deg};

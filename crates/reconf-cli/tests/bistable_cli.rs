@@ -1,6 +1,8 @@
 //! `reconf-cli`'s bistable commands from the outside: the interface scripts rely on,
 //! snapshots of human output and `--help`, exit codes.
 
+#![allow(clippy::unwrap_used)] // test helpers: a failed unwrap is a failed test
+
 use std::process::{Command, Output};
 
 use serde_json::Value;
