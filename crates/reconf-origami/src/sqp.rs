@@ -151,9 +151,9 @@ fn qp_settings() -> DefaultSettings<f64> {
         .input_sparse_dropzeros(false)
         .build()
         .unwrap_or_default();
-    s.tol_gap_abs = 1e-11;
-    s.tol_gap_rel = 1e-11;
-    s.tol_feas = 1e-11;
+    s.tol_gap_abs = 1e-9;
+    s.tol_gap_rel = 1e-9;
+    s.tol_feas = 1e-9;
     s.max_iter = 100;
     s
 }
@@ -572,7 +572,7 @@ impl ChainSqp {
             (0..3)
                 .map(|side| {
                     let all_rest = (0..modules.len()).all(|m| match self.var_of[m][side] {
-                        Some(v) => self.x[v] >= 1.0 - 1e-12,
+                        Some(v) => self.x[v] >= 1.0 - 1e-9,
                         None => true,
                     });
                     let slack_row = self.b_vec[self.n_eq + side] > 1e-9;

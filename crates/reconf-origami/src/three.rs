@@ -62,6 +62,9 @@ pub enum Method {
 #[derive(Debug)]
 pub struct ThreeTendonSolver {
     modules: Vec<ModuleGeometry>,
+    /// SQP without the plate rows (used first: the plates are rarely near contact).
+    sqp_free: ChainSqp,
+    /// SQP with the plate-clearance rows.
     sqp: ChainSqp,
     settings: SolverSettings,
     lower: Vec<[f64; 3]>,
@@ -79,12 +82,13 @@ impl ThreeTendonSolver {
         }
         let free = vec![[true; 3]; modules.len()];
         let sqp = ChainSqp::new(&modules, &free, false, true);
+        let sqp_free = ChainSqp::new(&modules, &free, false, false);
         let lower = (0..modules.len()).map(|m| [0, 1, 2].map(|i| sqp.lower_bound(m, i).unwrap_or(0.0))).collect();
         let n = modules.len();
         // The tendon rows are linear and the bounds keep the kinematics closed, so no trust
         // region beyond the bounds is needed (a large cold-start pull stays feasible).
         let settings = SolverSettings { trust_radius: 1.0, ..SolverSettings::default() };
-        Ok(Self { modules, sqp, settings, lower, scratch: vec![0.0; n] })
+        Ok(Self { modules, sqp_free, sqp, settings, lower, scratch: vec![0.0; n] })
     }
 
     /// Replaces the SQP settings.
@@ -176,8 +180,20 @@ impl ThreeTendonSolver {
                 &rest
             }
         };
-        let sol = self.sqp.solve(&self.modules, &stiff, TendonModel::Three { displacements }, start, &self.settings)?;
-        let tensions = [sol.tensions[0], sol.tensions[1], sol.tensions[2]];
+        // Without the plate rows first (a smaller subproblem); if the result has a plate
+        // passing the other, solve again with the clearances as constraints.
+        let tendons = TendonModel::Three { displacements };
+        let mut sol = self.sqp_free.solve(&self.modules, &stiff, tendons, start, &self.settings);
+        let clear = |shapes: &[ModuleShape], modules: &[ModuleGeometry]| {
+            modules.iter().zip(shapes).all(|(g, s)| g.plate_clearances(s).iter().all(|c| *c >= 0.0))
+        };
+        if !matches!(&sol, Ok(s) if clear(&s.shapes, &self.modules)) {
+            sol = self.sqp.solve(&self.modules, &stiff, tendons, start, &self.settings);
+        }
+        let sol = sol?;
+        // A tendon with `D_i <= 0` cannot pull: its row is implied by the bounds `b <= b_ini`,
+        // and the interior-point split of the multiplier between the two is arbitrary.
+        let tensions = [0, 1, 2].map(|i| if displacements[i] <= 0.0 { 0.0 } else { sol.tensions[i] });
         Ok(self.package(sol.shapes, sol.energy, tensions, sol.convergence, Method::Sqp))
     }
 
