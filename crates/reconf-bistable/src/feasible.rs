@@ -5,7 +5,9 @@
 //! ④ / ⑤ the bistable/monostable boundary with `θ_in < 0` / `θ_in > 0` (there the right /
 //! left well merges with the peak, so `E_r` / `E_l` is 0); ⑥ the symmetric line `θ_in = 0`;
 //! ⑦ / ⑧ the single resting angle of monostable modules along `θ_in = θ_in,min` / `max`.
-//! Points on ④/⑤ are evaluated a relative 1e-9 inside the bistable side of the boundary.
+//! Points on ④/⑤ are evaluated just inside the bistable side of the boundary (1e-9 relative
+//! plus 1e-10 rad). Curves ④-⑥ end at the symmetric threshold, where the wells shrink like a
+//! square root, so their samples cluster quadratically toward it.
 
 use crate::error::Result;
 use crate::forward::{Equilibria, solve_unboxed};
@@ -78,6 +80,11 @@ fn trace(
     Ok(out)
 }
 
+/// `steps` values from `lo` to `hi`, spaced quadratically closer toward `hi`.
+fn toward(lo: f64, hi: f64, steps: usize) -> impl Iterator<Item = f64> {
+    linspace(0.0, 1.0, steps).map(move |s| hi - (hi - lo) * (1.0 - s) * (1.0 - s))
+}
+
 /// Traces the curves with `samples` points each.
 pub fn feasible_regions(module: &BistableModule, samples: usize) -> Result<FeasibleRegions> {
     module.validate()?;
@@ -113,9 +120,9 @@ pub fn feasible_regions(module: &BistableModule, samples: usize) -> Result<Feasi
     let boundary = |sign: f64, lc_from: Option<f64>| -> Result<Vec<RegionPoint>> {
         let from = lc_from.unwrap_or(b.l_c_min).max(b.l_c_min);
         let mut pts = Vec::new();
-        for l_c in linspace(from, lc_star * (1.0 - 1e-7), samples) {
+        for l_c in toward(from, lc_star * (1.0 - 1e-7), samples) {
             if let Some(p) = boundary_at(module, l_c)? {
-                let t = Tuning { theta_in: sign * p.theta_in_abs * inside, l_c };
+                let t = Tuning { theta_in: sign * (p.theta_in_abs * inside - 1e-10).max(0.0), l_c };
                 if b.contains(t) {
                     pts.extend(trace(module, std::iter::once(t), true)?);
                 }
@@ -128,7 +135,7 @@ pub fn feasible_regions(module: &BistableModule, samples: usize) -> Result<Feasi
     // ⑥ symmetric bistable
     let c6 = trace(
         module,
-        linspace(b.l_c_min, lc_star * (1.0 - 1e-7), samples).map(|l| Tuning { theta_in: 0.0, l_c: l }),
+        toward(b.l_c_min, lc_star * (1.0 - 1e-7), samples).map(|l| Tuning { theta_in: 0.0, l_c: l }),
         true,
     )?;
     // ⑦, ⑧ monostable along the side edges, from the boundary crossing up

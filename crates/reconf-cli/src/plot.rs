@@ -43,7 +43,7 @@ pub fn landscape(path: &Path, module: &BistableModule, solutions: &[Equilibria])
     let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("Energy landscape U(theta)", ("sans-serif", 22))
+        .caption("Energy landscape U(theta); faint: spring part U_s; squares: wells, dots: peaks", ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -151,9 +151,9 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
             (acc.0.min(x), acc.1.max(x), acc.2.min(y), acc.3.max(y))
         })
     };
-    for (area, sets, title, xd, yd) in [
-        (&left, &angles, "Feasible resting angles", "theta_l (deg)", "theta_r (deg)"),
-        (&right, &energies, "Feasible energy barriers", "E_l (mJ)", "E_r (mJ)"),
+    for (area, sets, title, xd, yd, legend_at) in [
+        (&left, &angles, "Feasible resting angles", "theta_l (deg)", "theta_r (deg)", SeriesLabelPosition::LowerLeft),
+        (&right, &energies, "Feasible energy barriers", "E_l (mJ)", "E_r (mJ)", SeriesLabelPosition::UpperRight),
     ] {
         let (x0, x1, y0, y1) = bounds(sets);
         if x0 > x1 {
@@ -169,6 +169,9 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
             .map_err(err)?;
         chart.configure_mesh().x_desc(xd).y_desc(yd).draw().map_err(err)?;
         for (k, (curve, pts)) in bistable.iter().zip(sets.iter()).enumerate() {
+            if pts.is_empty() {
+                continue; // e.g. curves 2 and 3 when theta_in = +-180 deg is never bistable
+            }
             let color = PALETTE[k % PALETTE.len()];
             chart
                 .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
@@ -176,7 +179,13 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
                 .label(format!("({}) {}", curve.id, curve.description))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        chart
+            .configure_series_labels()
+            .position(legend_at)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
     }
     root.present().map_err(err)?;
     Ok(())
