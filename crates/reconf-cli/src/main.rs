@@ -8,6 +8,7 @@
 //! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr).
 
 mod bistable;
+mod hw;
 mod origami;
 mod output;
 mod plot;
@@ -59,6 +60,8 @@ enum Command {
     /// Origami stack: all 8^N final shapes (top-plate position and normal), like Fig. 2.6.
     EnumerateShapes(origami::EnumerateArgs),
     // -- command variants: hardware link --
+    /// Talk to the robot's controller over a serial port.
+    Hw(hw::HwArgs),
 }
 
 fn main() -> ExitCode {
@@ -77,6 +80,7 @@ fn main() -> ExitCode {
         Command::SolveShape(args) => origami::solve_shape(args),
         Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
         // -- dispatch: hardware --
+        Command::Hw(args) => hw::run(args),
     };
     output::finish(result)
 }

@@ -22,5 +22,6 @@ mod simulated;
 
 pub use error::{HwError, Result, describe};
 pub use link::{Link, LinkConfig, command_name};
+pub use reconf_control::sequencer::cycle_s as gait_cycle_s;
 pub use reconf_protocol as protocol;
 pub use simulated::{SimulatedController, TELEMETRY_PERIOD};

@@ -89,7 +89,7 @@ fn serve(mut port: TTYPort, config: ControllerConfig, stop: &AtomicBool) {
     let period = Duration::from_micros(u64::from(config.control_period_us));
     let mut next_tick = Instant::now();
     let mut next_telemetry = Instant::now();
-    let mut buf = [0u8; 256];
+    let mut buf = [0u8; 1024];
     let send = |port: &mut TTYPort, msg: &DeviceMessage| -> io::Result<()> {
         match encode_to_array(msg) {
             Ok((frame, n)) => port.write_all(&frame[..n]),
@@ -97,24 +97,32 @@ fn serve(mut port: TTYPort, config: ControllerConfig, stop: &AtomicBool) {
         }
     };
     while !stop.load(Ordering::SeqCst) {
-        match port.read(&mut buf) {
-            Ok(n) => {
-                for &b in &buf[..n] {
-                    match decoder.push(b) {
-                        Some(Ok(request)) => {
-                            let reply = controller.handle(&request, now());
-                            if send(&mut port, &DeviceMessage::Reply(reply)).is_err() {
-                                return;
+        // Drain everything the host sent before running the control periods, so that a
+        // starved thread does not mistake queued frames for host silence.
+        loop {
+            match port.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => {
+                    for &b in &buf[..n] {
+                        match decoder.push(b) {
+                            Some(Ok(request)) => {
+                                let reply = controller.handle(&request, now());
+                                if send(&mut port, &DeviceMessage::Reply(reply)).is_err() {
+                                    return;
+                                }
                             }
+                            Some(Err(_)) => controller.note_bad_frame(),
+                            None => {}
                         }
-                        Some(Err(_)) => controller.note_bad_frame(),
-                        None => {}
                     }
                 }
+                Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock) => break,
+                // The host closed its side: keep running (it may reopen) until stopped.
+                Err(_) => {
+                    std::thread::sleep(Duration::from_millis(2));
+                    break;
+                }
             }
-            Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock) => {}
-            // The host closed its side: keep running (it may reopen) until stopped.
-            Err(_) => std::thread::sleep(Duration::from_millis(2)),
         }
         while Instant::now() >= next_tick {
             let outputs = controller.tick(now(), &plant.inputs());
