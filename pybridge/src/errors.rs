@@ -38,3 +38,13 @@ pub fn bistable(py: Python<'_>, err: BistableError) -> PyErr {
     }
 }
 // -- errors: origami --
+/// Maps an origami-crate error: bad input `InvalidParameterError`, beyond reach
+/// `InfeasibleError`, no convergence `ConvergenceError` (the message has the residual).
+pub fn origami(err: reconf_origami::OrigamiError) -> PyErr {
+    use reconf_origami::OrigamiError as E;
+    match &err {
+        E::BeyondReach { .. } => InfeasibleError::new_err((err.to_string(), Option::<()>::None)),
+        E::NotConverged { .. } | E::NoPose { .. } => ConvergenceError::new_err(err.to_string()),
+        _ => InvalidParameterError::new_err(err.to_string()),
+    }
+}

@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 
 mod bistable;
 mod errors;
+mod origami;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -12,5 +13,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // -- register: bistable --
     bistable::register(m)?;
     // -- register: origami --
+    origami::register(m)?;
     Ok(())
 }

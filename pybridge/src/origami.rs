@@ -1,0 +1,258 @@
+//! Thin wrappers over `reconf_origami`: millimetres and radians in and out (as Table 2.1),
+//! stiffness in N·mm/rad, numpy arrays for vectors and trajectories.
+
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, final_shapes};
+use reconf_origami::geometry::MM;
+use reconf_origami::{
+    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, ModuleShape, OrigamiError, ThreeTendonSolver,
+    TopFrame,
+};
+
+use crate::errors;
+
+/// N·mm/rad to N·m/rad.
+const NMM: f64 = 1e-3;
+
+fn chirality(text: &str) -> PyResult<Chirality> {
+    match text.to_ascii_uppercase().as_str() {
+        "CW" => Ok(Chirality::Cw),
+        "CCW" => Ok(Chirality::Ccw),
+        _ => Err(errors::InvalidParameterError::new_err(format!("chirality must be 'CW' or 'CCW', got {text:?}"))),
+    }
+}
+
+fn geometry(ch: &str, preset: &str, k_tube_nm_per_rad: Option<f64>) -> PyResult<ModuleGeometry> {
+    let ch = chirality(ch)?;
+    let mut spec = match preset {
+        "table21" => ModuleGeometrySpec::table21(ch, TopFrame::default()),
+        "literal" => ModuleGeometrySpec::literal(ch, TopFrame::default()),
+        other => {
+            return Err(errors::InvalidParameterError::new_err(format!(
+                "preset must be 'table21' or 'literal', got {other:?}"
+            )));
+        }
+    };
+    if let Some(k) = k_tube_nm_per_rad {
+        spec.tube_stiffness = k;
+    }
+    ModuleGeometry::try_new(&spec).map_err(errors::origami)
+}
+
+fn stack(chiralities: &[String], preset: &str, k_tube: Option<f64>) -> PyResult<Vec<ModuleGeometry>> {
+    if chiralities.is_empty() {
+        return Err(errors::InvalidParameterError::new_err("at least one module"));
+    }
+    chiralities.iter().map(|c| geometry(c, preset, k_tube)).collect()
+}
+
+fn modules_into(py: Python<'_>, d: &Bound<'_, PyDict>, modules: &[ModuleResult]) -> PyResult<()> {
+    let euler: Vec<Vec<f64>> = modules.iter().map(|m| m.euler_xyz.to_vec()).collect();
+    let dmm: Vec<Vec<f64>> = modules.iter().map(|m| m.d.iter().map(|v| v / MM).collect()).collect();
+    let b: Vec<f64> = modules.iter().flat_map(|m| m.diagonals).map(|v| v / MM).collect();
+    let ee = modules.last().map(|m| m.top_in_base.translation / MM).unwrap_or_default();
+    d.set_item("euler_xyz_rad", PyArray2::from_vec2(py, &euler)?)?;
+    d.set_item("d_mm", PyArray2::from_vec2(py, &dmm)?)?;
+    d.set_item("diagonals_mm", PyArray1::from_vec(py, b))?;
+    d.set_item("end_effector_mm", PyArray1::from_vec(py, vec![ee.x, ee.y, ee.z]))?;
+    Ok(())
+}
+
+/// Link lengths and joints of a preset module, mm.
+#[pyfunction]
+#[pyo3(signature = (chirality="CCW", preset="table21"))]
+pub fn origami_geometry<'py>(py: Python<'py>, chirality: &str, preset: &str) -> PyResult<Bound<'py, PyDict>> {
+    let g = geometry(chirality, preset, None)?;
+    let d = PyDict::new(py);
+    d.set_item("vertical_mm", PyArray1::from_vec(py, g.vertical_lengths().map(|v| v / MM).to_vec()))?;
+    d.set_item("diagonal_mm", PyArray1::from_vec(py, g.diagonal_rest_lengths().map(|v| v / MM).to_vec()))?;
+    let bottom: Vec<Vec<f64>> = g.bottom_joints().iter().map(|p| (p / MM).iter().copied().collect()).collect();
+    let top: Vec<Vec<f64>> = g.top_joints().iter().map(|p| (p / MM).iter().copied().collect()).collect();
+    d.set_item("bottom_joints_mm", PyArray2::from_vec2(py, &bottom)?)?;
+    d.set_item("top_joints_mm", PyArray2::from_vec2(py, &top)?)?;
+    d.set_item("rest_euler_xyz_rad", g.rest_pose().euler_xyz().to_vec())?;
+    d.set_item("rest_height_mm", g.rest_height() / MM)?;
+    d.set_item("k_tube_nm_per_rad", g.tube_stiffness())?;
+    Ok(d)
+}
+
+/// The 8 final shapes of one module (Table 2.1): list of dicts by SVJ state 0..8.
+#[pyfunction]
+#[pyo3(signature = (chirality="CCW", preset="table21"))]
+pub fn origami_final_shapes<'py>(py: Python<'py>, chirality: &str, preset: &str) -> PyResult<Bound<'py, PyList>> {
+    let g = geometry(chirality, preset, None)?;
+    let finals =
+        py.detach(|| final_shapes(&g, reconf_origami::central::DEFAULT_SOFT_STIFFNESS)).map_err(errors::origami)?;
+    let out = PyList::empty(py);
+    for (soft, sol, end) in finals {
+        let d = PyDict::new(py);
+        d.set_item("soft", soft.0.to_vec())?;
+        d.set_item("motion", format!("{:?}", soft.motion()).to_lowercase())?;
+        d.set_item("end", format!("{end:?}"))?;
+        d.set_item("tendon_mm", sol.displacement / MM)?;
+        let m = &sol.modules[0];
+        d.set_item("euler_xyz_rad", m.euler_xyz.to_vec())?;
+        d.set_item("d_mm", m.d.map(|v| v / MM).to_vec())?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+/// Central-tendon sweep of a stack from rest (0.1 mm steps by default) to its end.
+#[pyfunction]
+#[pyo3(signature = (soft, chirality=vec!["CCW".to_string()], step_mm=0.1, max_mm=None, preset="table21"))]
+pub fn origami_sweep<'py>(
+    py: Python<'py>,
+    soft: Vec<bool>,
+    chirality: Vec<String>,
+    step_mm: f64,
+    max_mm: Option<f64>,
+    preset: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let modules = stack(&chirality, preset, None)?;
+    if soft.len() != 3 * modules.len() {
+        return Err(errors::InvalidParameterError::new_err(format!(
+            "soft needs {} entries (3 per module), got {}",
+            3 * modules.len(),
+            soft.len()
+        )));
+    }
+    let states = soft.chunks(3).map(|c| SvjStates([c[0], c[1], c[2]])).collect();
+    let traj = py
+        .detach(|| {
+            let mut s = CentralTendonSolver::try_new(modules, states, reconf_origami::central::DEFAULT_SOFT_STIFFNESS)?;
+            s.sweep(step_mm * MM, max_mm.map(|m| m * MM))
+        })
+        .map_err(errors::origami)?;
+    let d = PyDict::new(py);
+    d.set_item("end", format!("{:?}", traj.end))?;
+    d.set_item("tendon_mm", PyArray1::from_vec(py, traj.points.iter().map(|p| p.displacement / MM).collect()))?;
+    d.set_item("energy_j", PyArray1::from_vec(py, traj.points.iter().map(|p| p.energy).collect()))?;
+    let ee: Vec<Vec<f64>> =
+        traj.points.iter().map(|p| (p.end_pose().translation / MM).iter().copied().collect()).collect();
+    d.set_item("end_effector_mm", PyArray2::from_vec2(py, &ee)?)?;
+    let top: Vec<Vec<f64>> = traj.points.iter().map(|p| p.modules[p.modules.len() - 1].euler_xyz.to_vec()).collect();
+    d.set_item("top_euler_xyz_rad", PyArray2::from_vec2(py, &top)?)?;
+    Ok(d)
+}
+
+/// All 8^N final shapes of a stack: states (8^N, N), positions (mm) and normals.
+#[pyfunction]
+#[pyo3(signature = (chirality, preset="table21"))]
+pub fn origami_enumerate<'py>(py: Python<'py>, chirality: Vec<String>, preset: &str) -> PyResult<Bound<'py, PyDict>> {
+    let modules = stack(&chirality, preset, None)?;
+    if modules.len() > 6 {
+        return Err(errors::InvalidParameterError::new_err("at most 6 modules (8^6 shapes)"));
+    }
+    let n = modules.len();
+    let (states, pos, nrm) = py
+        .detach(|| -> Result<_, OrigamiError> {
+            let table = FinalShapeTable::try_new(&modules, reconf_origami::central::DEFAULT_SOFT_STIFFNESS)?;
+            let mut states = Vec::new();
+            let mut pos = Vec::new();
+            let mut nrm = Vec::new();
+            for s in table.iter() {
+                states.push(s.states[..n].iter().map(|v| i64::from(*v)).collect::<Vec<_>>());
+                let p = s.pose.translation / MM;
+                pos.push(vec![p.x, p.y, p.z]);
+                let q = s.pose.normal();
+                nrm.push(vec![q.x, q.y, q.z]);
+            }
+            Ok((states, pos, nrm))
+        })
+        .map_err(errors::origami)?;
+    let d = PyDict::new(py);
+    d.set_item("states", PyArray2::from_vec2(py, &states)?)?;
+    d.set_item("position_mm", PyArray2::from_vec2(py, &pos)?)?;
+    d.set_item("normal", PyArray2::from_vec2(py, &nrm)?)?;
+    Ok(d)
+}
+
+/// A chain of modules pulled by three tension-only tendons (section 4.2.1), keeping the last
+/// solution as the warm start of the next solve.
+#[derive(Debug)]
+#[pyclass(unsendable, module = "reconf._native")]
+pub struct ThreeTendonChain {
+    solver: ThreeTendonSolver,
+    last: Option<Vec<ModuleShape>>,
+}
+
+#[pymethods]
+impl ThreeTendonChain {
+    /// `chirality`: one "CW"/"CCW" per module, bottom to top.
+    #[new]
+    #[pyo3(signature = (chirality, k_tube_nm_per_rad=None, preset="table21"))]
+    fn new(chirality: Vec<String>, k_tube_nm_per_rad: Option<f64>, preset: &str) -> PyResult<Self> {
+        let modules = stack(&chirality, preset, k_tube_nm_per_rad)?;
+        let solver = ThreeTendonSolver::try_new(modules).map_err(errors::origami)?;
+        Ok(Self { solver, last: None })
+    }
+
+    /// Number of modules.
+    #[getter]
+    fn n_modules(&self) -> usize {
+        self.solver.n_modules()
+    }
+
+    /// Largest displacement of each tendon, mm.
+    #[getter]
+    fn reach_mm(&self) -> Vec<f64> {
+        self.solver.reach().map(|r| r / MM).to_vec()
+    }
+
+    /// Forgets the warm start.
+    fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// Minimum-energy shape for stiffness S (3N, N·mm/rad) and tendon displacements D (3, mm).
+    #[pyo3(signature = (stiffness, tendon_mm, warm=true, method="auto"))]
+    fn solve<'py>(
+        &mut self,
+        py: Python<'py>,
+        stiffness: PyReadonlyArray1<'py, f64>,
+        tendon_mm: PyReadonlyArray1<'py, f64>,
+        warm: bool,
+        method: &str,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let method = match method {
+            "auto" => Method::Auto,
+            "sqp" => Method::Sqp,
+            "separable" => Method::Separable,
+            other => {
+                return Err(errors::InvalidParameterError::new_err(format!(
+                    "method must be 'auto', 'sqp' or 'separable', got {other:?}"
+                )));
+            }
+        };
+        let s: Vec<f64> = stiffness.as_slice()?.iter().map(|v| v * NMM).collect();
+        let d = tendon_mm.as_slice()?;
+        if d.len() != 3 {
+            return Err(errors::InvalidParameterError::new_err(format!("tendon_mm needs 3 entries, got {}", d.len())));
+        }
+        let d = [d[0] * MM, d[1] * MM, d[2] * MM];
+        let start = if warm { self.last.as_deref() } else { None };
+        let sol = self.solver.solve(&s, d, start, method).map_err(errors::origami)?;
+        self.last = Some(sol.shapes().to_vec());
+        let out = PyDict::new(py);
+        modules_into(py, &out, &sol.modules)?;
+        out.set_item("energy_j", sol.energy)?;
+        out.set_item("slack", sol.slack.to_vec())?;
+        out.set_item("tensions_n", PyArray1::from_vec(py, sol.tensions.to_vec()))?;
+        out.set_item("iterations", sol.convergence.iterations)?;
+        out.set_item("kkt_residual", sol.convergence.kkt_residual)?;
+        out.set_item("method", format!("{:?}", sol.method).to_lowercase())?;
+        Ok(out)
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(origami_geometry, m)?)?;
+    m.add_function(wrap_pyfunction!(origami_final_shapes, m)?)?;
+    m.add_function(wrap_pyfunction!(origami_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(origami_enumerate, m)?)?;
+    m.add_class::<ThreeTendonChain>()?;
+    Ok(())
+}

@@ -1,0 +1,90 @@
+"""The origami solvers from Python: Table 2.1, the three-tendon model, errors."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import reconf
+from reconf import origami
+
+
+def test_geometry_of_the_default_preset():
+    g = origami.origami_geometry("CCW")
+    assert np.allclose(g["vertical_mm"], 38.687, atol=1e-3)
+    assert np.allclose(g["diagonal_mm"], 52.752, atol=1e-3)
+    assert g["bottom_joints_mm"].shape == (3, 3)
+    lit = origami.origami_geometry("CW", preset="literal")
+    assert np.allclose(lit["diagonal_mm"], 48.5)
+
+
+def test_final_shapes_reproduce_t_m1_and_t_m2():
+    finals = origami.origami_final_shapes("CCW")
+    assert len(finals) == 8
+    by_soft = {tuple(f["soft"]): f for f in finals}
+    t1 = by_soft[(False, False, True)]
+    assert np.allclose(t1["euler_xyz_rad"], [-1.01, 0.12, 0.83], atol=0.01)
+    assert np.allclose(t1["d_mm"], [-26.26, 12.16, 15.01], atol=0.1)
+    t2 = by_soft[(True, False, True)]
+    assert np.allclose(t2["euler_xyz_rad"], [-3.05, -1.37, -0.98], atol=0.07)
+    assert np.allclose(t2["d_mm"], [-14.34, -0.82, 11.97], atol=0.2)
+    assert by_soft[(False, False, False)]["end"] == "Rigid"
+
+
+def test_sweep_arrays():
+    s = origami.origami_sweep([True, True, True], ["CCW"], step_mm=1.0, max_mm=5.0)
+    assert s["end"] == "MaxDisplacement"
+    assert s["tendon_mm"].shape == (6,) and s["end_effector_mm"].shape == (6, 3)
+    assert np.all(np.diff(s["energy_j"]) >= 0)
+    # Collapse keeps the top plate on the axis.
+    assert np.allclose(s["end_effector_mm"][:, :2], 0.0, atol=1e-6)
+
+
+def test_enumerate_counts_64_for_a_pair():
+    e = origami.origami_enumerate(["CW", "CCW"])
+    assert e["states"].shape == (64, 2) and e["position_mm"].shape == (64, 3)
+    assert np.allclose(np.linalg.norm(e["normal"], axis=1), 1.0)
+
+
+def test_three_tendon_chain_slack_and_warm_start():
+    chain = origami.ThreeTendonChain(["CW", "CCW", "CW"], k_tube_nm_per_rad=0.0)
+    s = np.full(9, 1.0)
+    r = chain.solve(s, np.array([6.0, 0.0, -1.0]))
+    assert r["method"] == "separable"
+    assert r["slack"] == [False, True, True]
+    b = r["diagonals_mm"]
+    assert b.shape == (9,) and abs(b[0::3].sum() - (3 * 52.751982 - 6.0)) < 1e-4
+    sqp = chain.solve(s, np.array([6.0, 0.0, -1.0]), method="sqp")
+    assert np.allclose(sqp["diagonals_mm"], b, atol=1e-6)
+    assert sqp["kkt_residual"] < 1e-7
+    rest = chain.solve(s, np.zeros(3))
+    assert rest["energy_j"] == 0.0 and rest["slack"] == [True, True, True]
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    st.lists(st.floats(0.4, 2.5), min_size=6, max_size=6),
+    st.lists(st.floats(-3.0, 10.0), min_size=3, max_size=3),
+)
+def test_three_tendon_constraints_hold(stiffness, d):
+    chain = origami.ThreeTendonChain(["CW", "CCW"])
+    r = chain.solve(np.array(stiffness), np.array(d), warm=False)
+    b = r["diagonals_mm"]
+    for side in range(3):
+        assert b[side::3].sum() <= 2 * 52.751982 - d[side] + 1e-6
+    assert r["energy_j"] >= 0.0
+    assert r["kkt_residual"] < 1e-7
+
+
+def test_errors_are_value_errors():
+    chain = origami.ThreeTendonChain(["CW", "CCW"])
+    with pytest.raises(reconf.InvalidParameterError):
+        chain.solve(np.array([1.0, 1, 1, 1, -1, 1]), np.zeros(3))
+    with pytest.raises(reconf.InvalidParameterError):
+        chain.solve(np.ones(5), np.zeros(3))
+    with pytest.raises(reconf.InfeasibleError):
+        chain.solve(np.ones(6), np.array([500.0, 0, 0]))
+    with pytest.raises(reconf.InvalidParameterError):
+        origami.ThreeTendonChain(["up"])
+    with pytest.raises(ValueError):
+        origami.origami_sweep([True, True], ["CCW"])
