@@ -358,6 +358,16 @@ impl ChainSqp {
                 self.blocks[m].shape = self.trial[m].shape;
             }
             evaluate_all(self, modules, stiffness, self.central)?;
+            // After a full step the last subproblem's multipliers usually satisfy the KKT
+            // conditions at the new point already: check before paying for another QP.
+            if alpha == 1.0 {
+                self.assemble(modules, tendons, b_ref, f_scale, settings.trust_radius);
+                let kkt = self.kkt_residual(modules, b_ref, f_scale);
+                let violation = self.violation(modules, tendons, b_ref);
+                if kkt < settings.kkt_tolerance && violation < settings.feasibility_tolerance {
+                    return Ok(self.solution(modules, stiffness, b_ref, f_scale, iteration + 1, kkt, violation));
+                }
+            }
         }
         Err(OrigamiError::NotConverged {
             iterations: settings.max_iterations,

@@ -172,12 +172,17 @@ impl ThreeTendonSolver {
                 return Ok(sol);
             }
         }
-        let rest;
+        // A cold start begins at the exact tube-free solution (cheap, and close to the
+        // solution when the tubes are soft compared with the SVJs).
+        let cold;
         let start = match warm {
             Some(w) if w.len() == self.modules.len() => w,
             _ => {
-                rest = self.rest_shapes();
-                &rest
+                cold = match self.solve_separable_checked(&stiff, &displacements, None) {
+                    Ok(sep) => sep.shapes,
+                    Err(_) => self.rest_shapes(),
+                };
+                &cold
             }
         };
         // Without the plate rows first (a smaller subproblem); if the result has a plate
@@ -270,65 +275,70 @@ impl ThreeTendonSolver {
         }
         // b_j(lambda): 2 s_j g'(x_j) / b_ini_j = -lambda, with x_j = 1 while
         // lambda <= 4 s_j / b_ini_j (a diagonal stays straight until the tension beats its
-        // marginal energy at rest).
+        // marginal energy at rest). `scratch` holds each x_j between evaluations, so the
+        // inner Newton iterations start from the previous outer iterate.
         let modules = &self.modules;
         let lower = &self.lower;
-        let length_at = |lambda: f64, m: usize| -> (f64, f64) {
+        let scratch = &mut self.scratch;
+        for m in 0..n {
+            scratch[m] = 1.0;
+        }
+        // Returns (b_j, d b_j / d lambda).
+        let length_at = |lambda: f64, m: usize, x_prev: &mut f64| -> (f64, f64) {
             let b_ini = modules[m].diagonal_rest_lengths()[side];
             let s = stiff[m][side];
             let target = lambda * b_ini / (2.0 * s); // = -g'(x) >= 2
             let x_min = lower[m][side];
             if target <= 2.0 {
+                *x_prev = 1.0;
                 return (b_ini, 0.0);
             }
-            // -g'(x) is decreasing in x; solve -g'(x) = target on [x_min, 1] by safeguarded
-            // Newton.
-            let (mut lo, mut hi) = (x_min, 1.0);
             if -acos_squared(x_min).1 <= target {
+                *x_prev = x_min;
                 return (x_min * b_ini, 0.0);
             }
-            let mut x = 0.5 * (lo + hi);
+            // -g'(x) decreases in x: safeguarded Newton on [x_min, 1].
+            let (mut lo, mut hi) = (x_min, 1.0);
+            let mut x = if *x_prev > x_min && *x_prev < 1.0 { *x_prev } else { 0.5 * (lo + hi) };
+            let mut d2 = acos_squared(x).2;
             for _ in 0..100 {
-                let (_, d1, d2) = acos_squared(x);
+                let (_, d1, dd) = acos_squared(x);
+                d2 = dd;
                 let f = -d1 - target;
                 if f > 0.0 {
                     lo = x
                 } else {
                     hi = x
                 }
-                let mut next = x + f / d2;
+                let mut next = x + f / dd;
                 if next.is_nan() || next <= lo || next >= hi {
                     next = 0.5 * (lo + hi);
                 }
-                if (next - x).abs() < 1e-15 {
-                    x = next;
+                let done = (next - x).abs() < 1e-15;
+                x = next;
+                if done {
                     break;
                 }
-                x = next;
             }
-            let d2 = acos_squared(x).2;
+            *x_prev = x;
             // dx/dlambda = -(b_ini / 2s) / g''(x)
             (x * b_ini, -(b_ini / (2.0 * s)) / d2 * b_ini)
         };
-        // Outer: sum_j b_j(lambda) = limit, decreasing in lambda.
+        // Outer: sum_j b_j(lambda) = limit, decreasing in lambda; start at the smallest
+        // threshold, where the first diagonal starts to move.
         let mut lam_lo = 0.0;
-        let mut lam_hi =
-            (0..n).map(|m| 4.0 * stiff[m][side] / modules[m].diagonal_rest_lengths()[side]).fold(0.0_f64, f64::max)
-                * 2.0;
-        while (0..n).map(|m| length_at(lam_hi, m).0).sum::<f64>() > limit {
-            lam_hi *= 4.0;
-            if lam_hi > 1e30 {
-                break;
-            }
-        }
-        let mut lambda = 0.5 * (lam_lo + lam_hi);
+        let mut lam_hi = f64::INFINITY;
+        let mut lambda = (0..n)
+            .map(|m| 4.0 * stiff[m][side] / modules[m].diagonal_rest_lengths()[side])
+            .fold(f64::INFINITY, f64::min)
+            * (1.0 + 1e-9);
         let mut iterations = 0;
         for _ in 0..200 {
             iterations += 1;
             let mut total = 0.0;
             let mut slope = 0.0;
             for m in 0..n {
-                let (b, db) = length_at(lambda, m);
+                let (b, db) = length_at(lambda, m, &mut scratch[m]);
                 total += b;
                 slope += db;
             }
@@ -343,7 +353,7 @@ impl ThreeTendonSolver {
             }
             let mut next = if slope < 0.0 { lambda - f / slope } else { f64::NAN };
             if next.is_nan() || next <= lam_lo || next >= lam_hi {
-                next = 0.5 * (lam_lo + lam_hi);
+                next = if lam_hi.is_finite() { 0.5 * (lam_lo + lam_hi) } else { 2.0 * lambda.max(1e-300) };
             }
             if (next - lambda).abs() <= 1e-15 * lambda {
                 lambda = next;
@@ -351,10 +361,13 @@ impl ThreeTendonSolver {
             }
             lambda = next;
         }
+        for m in 0..n {
+            let (b, _) = length_at(lambda, m, &mut scratch[m]);
+            scratch[m] = b;
+        }
         let mut residual: f64 = 0.0;
         for m in 0..n {
-            let (b, _) = length_at(lambda, m);
-            self.scratch[m] = b;
+            let b = self.scratch[m];
             let b_ini = modules[m].diagonal_rest_lengths()[side];
             let x = b / b_ini;
             if x < 1.0 && x > lower[m][side] {
