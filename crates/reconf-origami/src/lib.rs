@@ -104,6 +104,7 @@
 
 pub mod central;
 pub mod chain;
+pub mod collision;
 pub mod energy;
 pub mod error;
 pub mod geometry;
