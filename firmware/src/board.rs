@@ -18,11 +18,12 @@
 //! The motor drivers take PWM + direction (e.g. a DRV8838 per motor); the heaters are
 //! low-side MOSFETs. Gate and enable lines need pull-downs so that everything is off while the
 //! pins float during reset. The independent watchdog resets the chip (outputs off) if the
-//! control loop stops for 100 ms.
+//! control loop stops for 100 ms, after a panic too (the panic handler forces the outputs low and
+//! waits); the controller then starts with [`Fault::Reset`] latched.
 
 use reconf_control::encoder::CountExtender;
 use reconf_control::{Inputs, Instant, Outputs};
-use reconf_protocol::{Board, N_MOTORS};
+use reconf_protocol::{Board, Fault, N_MOTORS};
 use stm32f4xx_hal::gpio::{AnyPin, Output};
 use stm32f4xx_hal::pac::{self, TIM1, TIM2, TIM3, TIM4, TIM5, TIM8, TIM10, TIM12, TIM13, TIM14, USART2};
 use stm32f4xx_hal::prelude::*;
@@ -60,8 +61,13 @@ macro_rules! set_duty {
     }};
 }
 
-/// Clocks (HSI + PLL at 168 MHz), outputs off, encoders, USART2; returns the SysTick clock.
-pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32) {
+/// Clocks (HSI + PLL at 168 MHz), outputs off, encoders, USART2; returns the SysTick clock and,
+/// after a watchdog or software reset (a hang or a panic), [`Fault::Reset`] to latch.
+pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32, Option<Fault>) {
+    let csr = dp.RCC.csr().read();
+    let abnormal_reset = csr.wdgrstf().bit_is_set() || csr.wwdgrstf().bit_is_set() || csr.sftrstf().bit_is_set();
+    dp.RCC.csr().modify(|_, w| w.rmvf().set_bit());
+    let reset_fault = abnormal_reset.then_some(Fault::Reset);
     let mut rcc = dp.RCC.freeze(RccConfig::hsi().sysclk(168.MHz()));
     let sysclk = rcc.clocks.sysclk().raw();
     let gpioa = dp.GPIOA.split(&mut rcc);
@@ -133,7 +139,7 @@ pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32) {
     iwdg.start(100.millis());
 
     let plant = Plant { motor_pwm, motor_dir, heater_pwm, encoders, extenders, iwdg };
-    (serial, plant, sysclk)
+    (serial, plant, sysclk, reset_fault)
 }
 
 fn raw_counts(e: &(Qei<TIM2>, Qei<TIM3>, Qei<TIM4>, Qei<TIM5>, Qei<TIM8>)) -> [u16; N_MOTORS] {

@@ -16,7 +16,7 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m_semihosting::debug;
 use reconf_control::sim::SimPlant;
 use reconf_control::{ControllerConfig, Inputs, Instant, Outputs};
-use reconf_protocol::{Board, N_HEATERS};
+use reconf_protocol::{Board, Fault, N_HEATERS};
 use stm32f4xx_hal::pac::{self, USART2};
 use stm32f4xx_hal::prelude::*;
 use stm32f4xx_hal::serial::{Config, Serial};
@@ -40,7 +40,9 @@ pub struct Plant {
 }
 
 /// Clocks at reset, USART2 at 115200 Bd, the simulated plant; returns the SysTick clock.
-pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32) {
+///
+/// The emulator never restarts from a watchdog, so there is no reset fault to report.
+pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32, Option<Fault>) {
     let mut rcc = dp.RCC.constrain();
     let gpioa = dp.GPIOA.split(&mut rcc);
     let serial =
@@ -55,7 +57,7 @@ pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32) {
         max_soften_ms: core::array::from_fn(|i| (config.heaters[i].max_soften_s * 1000.0) as u64),
         period_ms: u64::from(config.control_period_us / 1000),
     };
-    (serial, plant, QEMU_SYSCLK_HZ)
+    (serial, plant, QEMU_SYSCLK_HZ, None)
 }
 
 impl Plant {

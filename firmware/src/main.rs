@@ -94,18 +94,19 @@ mod app {
     #[init(local = [queue: Queue<u8, RX_QUEUE> = Queue::new()])]
     fn init(cx: init::Context) -> (Shared, Local) {
         // Outputs are driven off first thing, before clocks or anything else.
-        let (serial, plant, systick_hz) = io::init(cx.device);
+        let (serial, plant, systick_hz, reset_fault) = io::init(cx.device);
         Mono::start(cx.core.SYST, systick_hz);
         let (tx, mut rx) = serial.split();
         rx.listen();
         let (producer, consumer) = cx.local.queue.split();
         let config = ControllerConfig::standard(io::BOARD, FIRMWARE_VERSION);
+        let mut controller = Controller::new(config);
+        if let Some(fault) = reset_fault {
+            controller.latch_fault(fault, now());
+        }
         control::spawn().ok();
         comms::spawn().ok();
-        (
-            Shared { controller: Controller::new(config) },
-            Local { rx, tx, producer, consumer, decoder: FrameDecoder::default(), plant },
-        )
+        (Shared { controller }, Local { rx, tx, producer, consumer, decoder: FrameDecoder::default(), plant })
     }
 
     #[idle]

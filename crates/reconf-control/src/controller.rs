@@ -150,6 +150,12 @@ impl Controller {
         &self.heaters
     }
 
+    /// Latches a fault found outside the control loop, e.g. [`Fault::Reset`] when the chip
+    /// restarted from its hardware watchdog: the host must see it and re-arm.
+    pub fn latch_fault(&mut self, fault: Fault, now: Instant) {
+        self.trip(fault, now);
+    }
+
     /// Counts a frame the decoder dropped (it does not feed the watchdog).
     pub fn note_bad_frame(&mut self) {
         self.rx_bad_frames = self.rx_bad_frames.wrapping_add(1);

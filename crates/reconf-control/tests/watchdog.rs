@@ -109,3 +109,14 @@ fn outputs_are_off_before_arming() {
     rig.run_ms(100);
     assert_eq!(rig.outputs, reconf_control::Outputs::OFF);
 }
+
+#[test]
+fn a_reset_fault_from_boot_is_latched_until_arm() {
+    let mut rig = Rig::new();
+    rig.ctl.latch_fault(Fault::Reset, rig.now);
+    assert_eq!(rig.telemetry().fault, Some(Fault::Reset));
+    let refused = rig.send(Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.01 });
+    assert_eq!(refused, Err(CommandError::Faulted(Fault::Reset)));
+    rig.send(Command::Arm).expect("arm");
+    assert_eq!(rig.ctl.fault(), None);
+}

@@ -12,7 +12,9 @@ use std::process::{Child, Command, ExitCode, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use reconf_hw::protocol::{Board, Fault, HeaterMode, HeaterState, MotorState, PROTOCOL_VERSION};
+use reconf_hw::protocol::{
+    Board, Fault, Gait, HeaterMode, HeaterState, MotorState, PROTOCOL_VERSION, SequencerState, TuneParams, TuneStep,
+};
 use reconf_hw::{Link, LinkConfig};
 
 const HARD_LIMIT: Duration = Duration::from_secs(90);
@@ -200,6 +202,37 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
         status.telemetry.fault.is_none() && status.telemetry.armed,
         format_args!("fault {:?}", status.telemetry.fault),
     );
+    // A crawling cycle (thesis: 42.3 mm/s, bend 0.85 s, release to 1.7 s) and a short run of
+    // the bistable tuning procedure (theta_in = -30 deg, L_c = 25 mm; 1 s heat, 0.5 s hold
+    // instead of the thesis's 200 s and 320 s).
+    link.start_gait(Gait::Crawl, 1, 0.010, 0.0423)?;
+    let started = Instant::now();
+    let end = link.wait_sequence_done(Duration::from_secs(10))?;
+    checks.check(
+        "crawl gait",
+        end == SequencerState::Finished,
+        format_args!("{end:?} after {:.2} s", started.elapsed().as_secs_f64()),
+    );
+    let params =
+        TuneParams { theta_in_rad: (-30.0_f32).to_radians(), lc_m: 0.025, heater_channel: 3, heat_s: 1.0, hold_s: 0.5 };
+    link.tune_bistable(params)?;
+    let mut heated = false;
+    let started = Instant::now();
+    let t = link.wait_for("the tuning to end", Duration::from_secs(30), |t| {
+        heated |= matches!(t.sequencer, SequencerState::Tuning(TuneStep::Heat)) && t.heaters[3].duty > 0.5;
+        !matches!(t.sequencer, SequencerState::Tuning(_))
+    })?;
+    checks.check(
+        "bistable tuning procedure",
+        t.sequencer == SequencerState::Finished && heated && (t.motors[2].position_m - 0.023).abs() < 0.0005,
+        format_args!(
+            "{:?} after {:.1} s, beams heated: {heated}, M3 at {:.2} mm (L_c 25 mm)",
+            t.sequencer,
+            started.elapsed().as_secs_f64(),
+            t.motors[2].position_m * 1e3
+        ),
+    );
+    let status = link.status()?;
     checks.check(
         "telemetry and frames",
         link.bad_frames() == 0,
