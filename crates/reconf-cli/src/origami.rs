@@ -9,6 +9,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use plotters::prelude::*;
 use reconf_origami::central::{CentralTendonSolver, DEFAULT_SOFT_STIFFNESS, FinalShapeTable, SvjStates, THESIS_STEP};
+use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, Part, part_distances};
 use reconf_origami::geometry::MM;
 use reconf_origami::{
     Chirality, Convergence, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, ModuleShape, OrigamiError,
@@ -79,6 +80,8 @@ struct StackFile {
     #[serde(default)]
     preset: Option<Preset>,
     modules: Vec<ModuleEntry>,
+    #[serde(default)]
+    obstacles: Vec<ObstacleEntry>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -103,6 +106,45 @@ struct ModuleEntry {
     plate_circumradius_mm: Option<f64>,
     #[serde(default)]
     k_tube_nm_per_rad: Option<f64>,
+}
+
+/// `[[obstacles]]` in a stack file: `kind = "plane"` with `point_mm` and `normal` (towards
+/// the free side), or `kind = "box"` with `centre_mm`, `half_extents_mm` and optional
+/// `euler_xyz_rad`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObstacleEntry {
+    kind: String,
+    #[serde(default)]
+    point_mm: Option<[f64; 3]>,
+    #[serde(default)]
+    normal: Option<[f64; 3]>,
+    #[serde(default)]
+    centre_mm: Option<[f64; 3]>,
+    #[serde(default)]
+    half_extents_mm: Option<[f64; 3]>,
+    #[serde(default)]
+    euler_xyz_rad: Option<[f64; 3]>,
+}
+
+impl ObstacleEntry {
+    fn to_obstacle(&self) -> Result<Obstacle> {
+        let need = |v: Option<[f64; 3]>, name: &str| {
+            v.ok_or_else(|| invalid(format!("obstacle `{}` needs `{name}`", self.kind)))
+        };
+        match self.kind.as_str() {
+            "plane" => Ok(Obstacle::Plane {
+                point: mm3(need(self.point_mm, "point_mm")?),
+                normal: need(self.normal, "normal")?,
+            }),
+            "box" => Ok(Obstacle::Cuboid {
+                centre: mm3(need(self.centre_mm, "centre_mm")?),
+                half_extents: mm3(need(self.half_extents_mm, "half_extents_mm")?),
+                euler_xyz: self.euler_xyz_rad.unwrap_or([0.0; 3]),
+            }),
+            other => Err(invalid(format!("obstacle kind must be `plane` or `box`, got `{other}`"))),
+        }
+    }
 }
 
 fn chirality(text: &str) -> Result<Chirality> {
@@ -136,6 +178,16 @@ fn lib_error(err: OrigamiError) -> anyhow::Error {
 }
 
 impl StackArgs {
+    /// The stack file's `[[obstacles]]` (none without a stack file).
+    fn obstacles(&self) -> Result<Vec<Obstacle>> {
+        let Some(path) = &self.stack else { return Ok(Vec::new()) };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading stack file {}", path.display()))
+            .map_err(|e| invalid(format!("{e:#}")))?;
+        let file: StackFile = toml::from_str(&text).map_err(|e| invalid(format!("{}: {e}", path.display())))?;
+        file.obstacles.iter().map(ObstacleEntry::to_obstacle).collect()
+    }
+
     fn build(&self) -> Result<Vec<ModuleGeometry>> {
         let specs: Vec<ModuleGeometrySpec> = match &self.stack {
             Some(path) => {
@@ -255,6 +307,9 @@ pub struct SolveShapeArgs {
     /// Draw the stack (front x-z and top x-y views) to this SVG file.
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
+    /// Link radius for the collision test against the stack file's `[[obstacles]]`, mm.
+    #[arg(long, default_value_t = DEFAULT_LINK_RADIUS / MM)]
+    pub link_radius_mm: f64,
 }
 
 fn r6(v: f64) -> f64 {
@@ -469,10 +524,48 @@ pub fn solve_shape(args: SolveShapeArgs) -> Result<()> {
             }
         }
     }
+    let obstacles = args.stack.obstacles()?;
+    let mut rows = rows;
+    if !obstacles.is_empty() {
+        for row in &mut rows {
+            annotate_collisions(row, &modules, &obstacles, args.link_radius_mm * MM)?;
+        }
+    }
     if let (Some(path), Some(last)) = (&args.plot, rows.last()) {
         plot_stack(path, &modules, last)?;
     }
     print(&render(&rows, args.format, args.sweep, end.as_deref(), args.tendons))
+}
+
+/// Adds `collision`, `min_obstacle_distance_mm` and `colliding_parts` to a result.
+fn annotate_collisions(
+    row: &mut Row,
+    modules: &[ModuleGeometry],
+    obstacles: &[Obstacle],
+    link_radius: f64,
+) -> Result<()> {
+    let d = part_distances(modules, &row.shapes, obstacles, link_radius).map_err(lib_error)?;
+    let min = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
+    let parts: Vec<String> = d
+        .iter()
+        .filter(|p| p.distance <= 0.0)
+        .map(|p| {
+            let what = match p.part {
+                Part::Plate { module, top } => {
+                    format!("module {} {} plate", module + 1, if top { "top" } else { "bottom" })
+                }
+                Part::Vertical { module, index } => format!("module {} vertical {}", module + 1, index + 1),
+                Part::Diagonal { module, index } => format!("module {} diagonal {}", module + 1, index + 1),
+            };
+            format!("{what} / obstacle {}", p.obstacle + 1)
+        })
+        .collect();
+    if let Some(obj) = row.extra.as_object_mut() {
+        obj.insert("collision".into(), json!(!parts.is_empty()));
+        obj.insert("min_obstacle_distance_mm".into(), json!(r6(min / MM)));
+        obj.insert("colliding_parts".into(), json!(parts));
+    }
+    Ok(())
 }
 
 fn render(rows: &[Row], format: Format, sweep: bool, end: Option<&str>, kind: TendonKind) -> String {
@@ -577,6 +670,7 @@ fn batch(solvers: &mut Solvers, args: &SolveShapeArgs, path: &Path) -> Result<()
         .map_err(|e| invalid(format!("{e:#}")))?;
     let mut warm: Option<Vec<ModuleShape>> = None;
     let mut out = String::new();
+    let obstacles = args.stack.obstacles()?;
     for (lineno, line) in std::io::BufReader::new(file).lines().enumerate() {
         let line = line.with_context(|| format!("reading {}", path.display()))?;
         if line.trim().is_empty() {
@@ -609,6 +703,12 @@ fn batch(solvers: &mut Solvers, args: &SolveShapeArgs, path: &Path) -> Result<()
                 }
             }
         };
+        let result = result.and_then(|mut row| {
+            if !obstacles.is_empty() {
+                annotate_collisions(&mut row, &solvers.modules, &obstacles, args.link_radius_mm * MM)?;
+            }
+            Ok(row)
+        });
         match result {
             Ok(row) => {
                 warm = Some(row.shapes.clone());

@@ -180,3 +180,66 @@ fn plots_are_written() {
         assert!(text.starts_with("<svg") || text.contains("<svg"));
     }
 }
+
+#[test]
+fn obstacles_in_the_stack_file_report_collisions() {
+    let stack = temp_file(
+        "obstacles.toml",
+        r#"
+[[modules]]
+chirality = "CW"
+
+[[modules]]
+chirality = "CCW"
+
+[[obstacles]]
+kind = "plane"
+point_mm = [-25, 0, 0]
+normal = [1, 0, 0]
+
+[[obstacles]]
+kind = "box"
+centre_mm = [40, 0, 60]
+half_extents_mm = [2, 30, 30]
+"#,
+    );
+    let path = stack.to_str().expect("path");
+    let rest = json(&[
+        "solve-shape",
+        "--stack",
+        path,
+        "--tendons",
+        "three",
+        "--stiffness",
+        "1,1,1,1,1,1",
+        "--tendon-mm",
+        "0,0,0",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(rest["collision"], false);
+    let d = rest["min_obstacle_distance_mm"].as_f64().expect("distance");
+    assert!(d > 5.0 && d < 15.0, "{d}");
+    // Pulling tendon 1 hard bends the stack towards -x, through the wall at x = -25 mm.
+    let bent = json(&[
+        "solve-shape",
+        "--stack",
+        path,
+        "--tendons",
+        "three",
+        "--stiffness",
+        "1,1,1,1,1,1",
+        "--tendon-mm",
+        "30,0,0",
+        "--format",
+        "json",
+    ]);
+    assert!(floats(&bent["end_effector_mm"])[0] < -10.0);
+    assert_eq!(bent["collision"], true);
+    assert_eq!(bent["min_obstacle_distance_mm"], 0.0);
+    let parts = bent["colliding_parts"].as_array().expect("parts");
+    assert!(parts.iter().any(|p| p.as_str().is_some_and(|s| s.contains("obstacle 1"))));
+    let bad = temp_file("bad-obstacle.toml", "[[modules]]\nchirality = \"CW\"\n[[obstacles]]\nkind = \"sphere\"\n");
+    let out = cli(&["solve-shape", "--stack", bad.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+}
