@@ -5,6 +5,7 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, final_shapes};
+use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, part_distances};
 use reconf_origami::geometry::MM;
 use reconf_origami::{
     Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, ModuleShape, OrigamiError, ThreeTendonSolver,
@@ -177,17 +178,69 @@ pub fn origami_enumerate<'py>(py: Python<'py>, chirality: Vec<String>, preset: &
 pub struct ThreeTendonChain {
     solver: ThreeTendonSolver,
     last: Option<Vec<ModuleShape>>,
+    obstacles: Vec<Obstacle>,
+    link_radius: f64,
+}
+
+fn triple(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<[f64; 3]>> {
+    match d.get_item(key)? {
+        None => Ok(None),
+        Some(v) => {
+            let v: Vec<f64> = v.extract()?;
+            match v.as_slice() {
+                [a, b, c] => Ok(Some([*a, *b, *c])),
+                _ => Err(errors::InvalidParameterError::new_err(format!("`{key}` needs 3 numbers"))),
+            }
+        }
+    }
+}
+
+/// `{"kind": "plane", "point_mm": [..], "normal": [..]}` or
+/// `{"kind": "box", "centre_mm": [..], "half_extents_mm": [..], "euler_xyz_rad": [..]}`.
+fn obstacle(d: &Bound<'_, PyDict>) -> PyResult<Obstacle> {
+    let kind: String = d
+        .get_item("kind")?
+        .ok_or_else(|| errors::InvalidParameterError::new_err("obstacle needs `kind`"))?
+        .extract()?;
+    let need = |key: &str| -> PyResult<[f64; 3]> {
+        triple(d, key)?
+            .ok_or_else(|| errors::InvalidParameterError::new_err(format!("obstacle `{kind}` needs `{key}`")))
+    };
+    let mm = |p: [f64; 3]| p.map(|v| v * MM);
+    match kind.as_str() {
+        "plane" => Ok(Obstacle::Plane { point: mm(need("point_mm")?), normal: need("normal")? }),
+        "box" => Ok(Obstacle::Cuboid {
+            centre: mm(need("centre_mm")?),
+            half_extents: mm(need("half_extents_mm")?),
+            euler_xyz: triple(d, "euler_xyz_rad")?.unwrap_or([0.0; 3]),
+        }),
+        other => Err(errors::InvalidParameterError::new_err(format!(
+            "obstacle kind must be 'plane' or 'box', got {other:?}"
+        ))),
+    }
 }
 
 #[pymethods]
 impl ThreeTendonChain {
     /// `chirality`: one "CW"/"CCW" per module, bottom to top.
+    /// `obstacles`: dicts as in the stack file's `[[obstacles]]` (mm); every solve then
+    /// reports `collision` and `min_obstacle_distance_mm`.
     #[new]
-    #[pyo3(signature = (chirality, k_tube_nm_per_rad=None, preset="table21"))]
-    fn new(chirality: Vec<String>, k_tube_nm_per_rad: Option<f64>, preset: &str) -> PyResult<Self> {
+    #[pyo3(signature = (chirality, k_tube_nm_per_rad=None, preset="table21", obstacles=None, link_radius_mm=DEFAULT_LINK_RADIUS / MM))]
+    fn new(
+        chirality: Vec<String>,
+        k_tube_nm_per_rad: Option<f64>,
+        preset: &str,
+        obstacles: Option<Vec<Bound<'_, PyDict>>>,
+        link_radius_mm: f64,
+    ) -> PyResult<Self> {
         let modules = stack(&chirality, preset, k_tube_nm_per_rad)?;
         let solver = ThreeTendonSolver::try_new(modules).map_err(errors::origami)?;
-        Ok(Self { solver, last: None })
+        let obstacles = obstacles.unwrap_or_default().iter().map(obstacle).collect::<PyResult<Vec<_>>>()?;
+        if !(link_radius_mm.is_finite() && link_radius_mm > 0.0) {
+            return Err(errors::InvalidParameterError::new_err("link_radius_mm must be > 0"));
+        }
+        Ok(Self { solver, last: None, obstacles, link_radius: link_radius_mm * MM })
     }
 
     /// Number of modules.
@@ -244,6 +297,13 @@ impl ThreeTendonChain {
         out.set_item("iterations", sol.convergence.iterations)?;
         out.set_item("kkt_residual", sol.convergence.kkt_residual)?;
         out.set_item("method", format!("{:?}", sol.method).to_lowercase())?;
+        if !self.obstacles.is_empty() {
+            let d = part_distances(self.solver.modules(), sol.shapes(), &self.obstacles, self.link_radius)
+                .map_err(errors::origami)?;
+            let min = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
+            out.set_item("collision", min <= 0.0)?;
+            out.set_item("min_obstacle_distance_mm", min / MM)?;
+        }
         Ok(out)
     }
 }

@@ -88,3 +88,14 @@ def test_errors_are_value_errors():
         origami.ThreeTendonChain(["up"])
     with pytest.raises(ValueError):
         origami.origami_sweep([True, True], ["CCW"])
+
+
+def test_obstacles_report_collisions():
+    wall = {"kind": "plane", "point_mm": [-25.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}
+    chain = origami.ThreeTendonChain(["CW", "CCW"], obstacles=[wall])
+    rest = chain.solve(np.ones(6), np.zeros(3))
+    assert rest["collision"] is False and rest["min_obstacle_distance_mm"] > 5.0
+    bent = chain.solve(np.ones(6), np.array([30.0, 0.0, 0.0]))
+    assert bent["collision"] is True
+    with pytest.raises(reconf.InvalidParameterError):
+        origami.ThreeTendonChain(["CW"], obstacles=[{"kind": "sphere"}])

@@ -37,7 +37,14 @@ def origami_sweep(
 def origami_enumerate(chirality: list[str], preset: str = "table21") -> dict[str, npt.NDArray[Any]]: ...
 
 class ThreeTendonChain:
-    def __init__(self, chirality: list[str], k_tube_nm_per_rad: Optional[float] = None, preset: str = "table21") -> None: ...
+    def __init__(
+        self,
+        chirality: list[str],
+        k_tube_nm_per_rad: Optional[float] = None,
+        preset: str = "table21",
+        obstacles: Optional[list[dict[str, Any]]] = None,
+        link_radius_mm: float = 1.25,
+    ) -> None: ...
     @property
     def n_modules(self) -> int: ...
     @property
