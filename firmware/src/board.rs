@@ -22,7 +22,7 @@
 //! waits); the controller then starts with [`Fault::Reset`] latched.
 
 use reconf_control::encoder::CountExtender;
-use reconf_control::{Inputs, Instant, Outputs};
+use reconf_control::{ControllerConfig, Inputs, Instant, Outputs};
 use reconf_protocol::{Board, Fault, N_MOTORS};
 use stm32f4xx_hal::gpio::{AnyPin, Output};
 use stm32f4xx_hal::pac::{self, TIM1, TIM2, TIM3, TIM4, TIM5, TIM8, TIM10, TIM12, TIM13, TIM14, USART2};
@@ -176,6 +176,12 @@ impl Plant {
         set_duty!(self.heater_pwm.3, h[3]);
         self.iwdg.feed();
     }
+}
+
+/// The board's channel configuration: the standard one (no temperature sensors fitted, so no
+/// thermal-runaway checks).
+pub fn configure(config: ControllerConfig) -> ControllerConfig {
+    config
 }
 
 /// A valid host frame arrived (the controller's watchdog does the work on the board).

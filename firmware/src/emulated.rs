@@ -4,7 +4,8 @@
 //! timers' encoder and PWM modes, so:
 //! * clocks stay at reset (HSI 16 MHz, no PLL: waiting for a PLL would hang), while QEMU's
 //!   SysTick counts at its fixed 168 MHz;
-//! * motors, encoders and heaters are the simulated plant of `reconf_control::sim`;
+//! * motors, encoders and heaters are the simulated plant of `reconf_control::sim`, whose
+//!   thermistors let the thermal-runaway checks run;
 //! * the host link is USART2 (QEMU's second `-serial`), as on the board;
 //! * a plant monitor, independent of the controller, counts outputs that are on more than
 //!   one control period past the 500 ms host-silence limit, or a heater on longer than its
@@ -14,6 +15,7 @@
 use core::sync::atomic::{AtomicU32, Ordering};
 
 use cortex_m_semihosting::debug;
+use reconf_control::heater::ThermalConfig;
 use reconf_control::sim::SimPlant;
 use reconf_control::{ControllerConfig, Inputs, Instant, Outputs};
 use reconf_protocol::{Board, Fault, N_HEATERS};
@@ -86,6 +88,17 @@ impl Plant {
         }
         self.sim.step(outputs, dt_s);
     }
+}
+
+/// The simulated joints have thermistors: turn on thermal-runaway protection (a softening phase
+/// must warm its joint by 3 °C within 5 s; PLA joints stay below 120 °C, the polycarbonate
+/// beams below 220 °C).
+pub fn configure(mut config: ControllerConfig) -> ControllerConfig {
+    for (i, h) in config.heaters.iter_mut().enumerate() {
+        let max_temperature_c = if i == usize::from(reconf_control::controller::SMB_HEATER) { 220.0 } else { 120.0 };
+        h.thermal = Some(ThermalConfig { max_temperature_c, min_rise_c: 3.0, rise_window_s: 5.0 });
+    }
+    config
 }
 
 /// A valid host frame arrived.

@@ -99,7 +99,7 @@ mod app {
         let (tx, mut rx) = serial.split();
         rx.listen();
         let (producer, consumer) = cx.local.queue.split();
-        let config = ControllerConfig::standard(io::BOARD, FIRMWARE_VERSION);
+        let config = io::configure(ControllerConfig::standard(io::BOARD, FIRMWARE_VERSION));
         let mut controller = Controller::new(config);
         if let Some(fault) = reset_fault {
             controller.latch_fault(fault, now());

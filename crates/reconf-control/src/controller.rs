@@ -15,7 +15,7 @@ use reconf_protocol::{
 
 use crate::Instant;
 use crate::heater::{HeaterChannel, HeaterConfig, HeaterError};
-use crate::motor::{MotorChannel, MotorConfig};
+use crate::motor::{MotorChannel, MotorConfig, MotorFault};
 use crate::sequencer::{Sequencer, TuningConfig};
 use crate::watchdog::{HOST_SILENCE_TIMEOUT_MS, HostWatchdog};
 
@@ -296,8 +296,12 @@ impl Controller {
         for (channel, m) in self.motors.iter_mut().enumerate() {
             match m.update(inputs.encoder_counts[channel], now) {
                 Ok(duty) => out.motor_duty[channel] = duty,
-                Err(_) => {
-                    let fault = Fault::MotorStall { channel: channel as u8 };
+                Err(e) => {
+                    let channel = channel as u8;
+                    let fault = match e {
+                        MotorFault::Stall => Fault::MotorStall { channel },
+                        MotorFault::Encoder => Fault::Encoder { channel },
+                    };
                     self.fault.get_or_insert(fault);
                 }
             }

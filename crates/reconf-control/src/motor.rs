@@ -84,8 +84,10 @@ pub enum MotorError {
 /// A motor fault (the controller latches it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MotorFault {
-    /// High duty without motion.
+    /// Lagging the reference without motion.
     Stall,
+    /// The encoder moved faster than the motor can turn (noise, a broken wire, a bad count).
+    Encoder,
 }
 
 /// State of one motor channel.
@@ -194,6 +196,14 @@ impl MotorChannel {
         let dt = self.last_tick.map_or(0.0, |t| now.s_since(t));
         if dt > 0.0 {
             let raw_speed = (position - self.position_m) / dt;
+            // Twice the free speed, plus two counts of quantisation, is beyond any real motion.
+            let plausible = 2.0 * c.free_speed_m_s + 2.0 * c.m_per_count() / dt;
+            if raw_speed.abs() > plausible {
+                self.position_m = position;
+                self.last_tick = Some(now);
+                self.stop();
+                return Err(MotorFault::Encoder);
+            }
             self.measured_speed_m_s += c.speed_filter * (raw_speed - self.measured_speed_m_s);
         }
         self.position_m = position;

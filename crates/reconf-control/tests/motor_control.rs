@@ -154,3 +154,22 @@ fn retried_request_is_not_executed_twice_and_absolute_setpoints_are_idempotent()
     assert!(rig.ctl.is_armed(), "the duplicate AllOff was not executed");
     assert_eq!(first.ack, 999);
 }
+
+#[test]
+fn an_impossible_encoder_jump_is_an_encoder_fault() {
+    let cfg = MotorConfig::micro_gearmotor_capstan();
+    let mut ch = MotorChannel::new(cfg);
+    ch.update(0, Instant(0)).expect("first sample");
+    ch.update(3, Instant::from_ms(10)).expect("3 counts in 10 ms is plausible");
+    assert_eq!(ch.update(5000, Instant::from_ms(20)), Err(MotorFault::Encoder));
+
+    let mut rig = Rig::armed();
+    rig.send(Command::MotorMove { channel: 3, position_m: 0.02, speed_m_s: 0.02 }).expect("ok");
+    rig.run_ms(100);
+    // Corrupt the count: the simulated shaft jumps by ten revolutions.
+    let mut inputs = rig.plant.inputs();
+    inputs.encoder_counts[3] += 3600;
+    rig.outputs = rig.ctl.tick(rig.now, &inputs);
+    assert_eq!(rig.ctl.fault(), Some(Fault::Encoder { channel: 3 }));
+    assert_eq!(rig.outputs, reconf_control::Outputs::OFF);
+}
