@@ -163,10 +163,15 @@ pub fn for_single_angle(module: &BistableModule, theta: f64, l_c: f64) -> Result
     }
     let tuning = Tuning { theta_in: theta_in_for(module, theta, l_c), l_c };
     let boxed = module.tuning_box;
-    let in_box = tuning.theta_in >= boxed.theta_in_min - 1e-12
-        && tuning.theta_in <= boxed.theta_in_max + 1e-12
-        && (l_c.is_infinite()
-            || boxed.contains(Tuning { theta_in: tuning.theta_in.clamp(boxed.theta_in_min, boxed.theta_in_max), l_c }));
+    if l_c.is_finite() && !(boxed.l_c_min..=boxed.l_c_max).contains(&l_c) {
+        return Err(BistableError::OutsideTuningBox(format!(
+            "L_c = {:.3} mm; the box is [{:.1}, {:.1}] mm (or a released cable)",
+            m_to_mm(l_c),
+            m_to_mm(boxed.l_c_min),
+            m_to_mm(boxed.l_c_max)
+        )));
+    }
+    let in_box = (boxed.theta_in_min - 1e-12..=boxed.theta_in_max + 1e-12).contains(&tuning.theta_in);
     if !in_box {
         return Err(BistableError::Infeasible {
             reason: format!(
