@@ -7,9 +7,9 @@ use pyo3::types::{PyDict, PyList};
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, final_shapes};
 use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, part_distances};
 use reconf_origami::geometry::MM;
+use reconf_origami::three::ThreeTendonSolution;
 use reconf_origami::{
-    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, ModuleShape, OrigamiError, ThreeTendonSolver,
-    TopFrame,
+    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, OrigamiError, ThreeTendonSolver, TopFrame,
 };
 
 use crate::errors;
@@ -177,7 +177,9 @@ pub fn origami_enumerate<'py>(py: Python<'py>, chirality: Vec<String>, preset: &
 #[pyclass(unsendable, module = "reconf._native")]
 pub struct ThreeTendonChain {
     solver: ThreeTendonSolver,
-    last: Option<Vec<ModuleShape>>,
+    /// The last solution (its buffers are reused; its shapes are the warm start).
+    last: ThreeTendonSolution,
+    has_last: bool,
     obstacles: Vec<Obstacle>,
     link_radius: f64,
 }
@@ -240,7 +242,13 @@ impl ThreeTendonChain {
         if !(link_radius_mm.is_finite() && link_radius_mm > 0.0) {
             return Err(errors::InvalidParameterError::new_err("link_radius_mm must be > 0"));
         }
-        Ok(Self { solver, last: None, obstacles, link_radius: link_radius_mm * MM })
+        Ok(Self {
+            solver,
+            last: ThreeTendonSolution::empty(),
+            has_last: false,
+            obstacles,
+            link_radius: link_radius_mm * MM,
+        })
     }
 
     /// Number of modules.
@@ -257,7 +265,7 @@ impl ThreeTendonChain {
 
     /// Forgets the warm start.
     fn reset(&mut self) {
-        self.last = None;
+        self.has_last = false;
     }
 
     /// Minimum-energy shape for stiffness S (3N, N·mm/rad) and tendon displacements D (3, mm).
@@ -286,9 +294,11 @@ impl ThreeTendonChain {
             return Err(errors::InvalidParameterError::new_err(format!("tendon_mm needs 3 entries, got {}", d.len())));
         }
         let d = [d[0] * MM, d[1] * MM, d[2] * MM];
-        let start = if warm { self.last.as_deref() } else { None };
-        let sol = self.solver.solve(&s, d, start, method).map_err(errors::origami)?;
-        self.last = Some(sol.shapes().to_vec());
+        let warm = warm && self.has_last;
+        self.has_last = false;
+        self.solver.solve_into(&s, d, warm, method, &mut self.last).map_err(errors::origami)?;
+        self.has_last = true;
+        let sol = &self.last;
         let out = PyDict::new(py);
         modules_into(py, &out, &sol.modules)?;
         out.set_item("energy_j", sol.energy)?;

@@ -23,6 +23,23 @@ pub struct ModuleResult {
     pub top_in_base: Pose,
 }
 
+/// [`compose_chain`] into an existing vector (no allocation once it has the capacity).
+pub fn compose_chain_into(modules: &[ModuleGeometry], shapes: &[ModuleShape], out: &mut Vec<ModuleResult>) {
+    out.clear();
+    let mut acc = Pose::IDENTITY;
+    for (g, s) in modules.iter().zip(shapes) {
+        acc = acc.compose(&g.outer_pose(s));
+        let t = s.pose.translation;
+        out.push(ModuleResult {
+            tm: s.pose,
+            euler_xyz: s.pose.euler_xyz(),
+            d: [t.x, t.y, t.z],
+            diagonals: s.diagonals,
+            top_in_base: acc,
+        });
+    }
+}
+
 /// Chains module shapes: `T = prod_j T_b T_m^j T_t`.
 pub fn compose_chain(modules: &[ModuleGeometry], shapes: &[ModuleShape]) -> Vec<ModuleResult> {
     let mut acc = Pose::IDENTITY;

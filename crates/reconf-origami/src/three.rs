@@ -7,7 +7,7 @@
 
 use serde::Serialize;
 
-use crate::chain::{ModuleResult, compose_chain, end_effector};
+use crate::chain::{ModuleResult, compose_chain, compose_chain_into, end_effector};
 use crate::energy::acos_squared;
 use crate::error::{OrigamiError, Result, finite, positive};
 use crate::geometry::{MM, ModuleGeometry};
@@ -38,6 +38,21 @@ pub struct ThreeTendonSolution {
 }
 
 impl ThreeTendonSolution {
+    /// An empty solution to pass to [`ThreeTendonSolver::solve_into`].
+    pub fn empty() -> Self {
+        ThreeTendonSolution {
+            diagonals: Vec::new(),
+            modules: Vec::new(),
+            end_effector: [0.0; 3],
+            energy: 0.0,
+            tensions: [0.0; 3],
+            slack: [true; 3],
+            convergence: Convergence::default(),
+            method: Method::Auto,
+            shapes: Vec::new(),
+        }
+    }
+
     /// The module shapes (warm start for the next solve).
     pub fn shapes(&self) -> &[ModuleShape] {
         &self.shapes
@@ -69,6 +84,8 @@ pub struct ThreeTendonSolver {
     settings: SolverSettings,
     lower: Vec<[f64; 3]>,
     scratch: Vec<f64>,
+    stiff: Vec<[f64; 3]>,
+    diag: Vec<[f64; 3]>,
 }
 
 /// Tension below which a tendon counts as slack (N).
@@ -88,7 +105,16 @@ impl ThreeTendonSolver {
         // The tendon rows are linear and the bounds keep the kinematics closed, so no trust
         // region beyond the bounds is needed (a large cold-start pull stays feasible).
         let settings = SolverSettings { trust_radius: 1.0, ..SolverSettings::default() };
-        Ok(Self { modules, sqp_free, sqp, settings, lower, scratch: vec![0.0; n] })
+        Ok(Self {
+            modules,
+            sqp_free,
+            sqp,
+            settings,
+            lower,
+            scratch: vec![0.0; n],
+            stiff: vec![[0.0; 3]; n],
+            diag: vec![[0.0; 3]; n],
+        })
     }
 
     /// Replaces the SQP settings.
@@ -123,7 +149,7 @@ impl ThreeTendonSolver {
         })
     }
 
-    fn check(&self, stiffness: &[f64], displacements: &[f64; 3]) -> Result<Vec<[f64; 3]>> {
+    fn check(&mut self, stiffness: &[f64], displacements: &[f64; 3]) -> Result<()> {
         let n = self.modules.len();
         if stiffness.len() != 3 * n {
             return Err(OrigamiError::WrongLength { name: "stiffness", got: stiffness.len(), expected: 3 * n });
@@ -138,7 +164,71 @@ impl ThreeTendonSolver {
                 return Err(OrigamiError::BeyondReach { tendon: i, requested_mm: d / MM, max_mm: reach[i] / MM });
             }
         }
-        Ok(stiffness.chunks(3).map(|c| [c[0], c[1], c[2]]).collect())
+        for (m, c) in stiffness.chunks(3).enumerate() {
+            self.stiff[m] = [c[0], c[1], c[2]];
+        }
+        Ok(())
+    }
+
+    /// Like [`Self::solve`] but writes into `out`, warm-starting from `out`'s shapes when
+    /// `warm` is set and they fit. The separable path ([`Method::Separable`], or
+    /// [`Method::Auto`] without tube stiffness) allocates nothing once `out` has been filled
+    /// for this chain: the RL environment's step.
+    pub fn solve_into(
+        &mut self,
+        stiffness: &[f64],
+        displacements: [f64; 3],
+        warm: bool,
+        method: Method,
+        out: &mut ThreeTendonSolution,
+    ) -> Result<()> {
+        self.check(stiffness, &displacements)?;
+        let n = self.modules.len();
+        let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
+        let separable = match method {
+            Method::Separable => true,
+            Method::Sqp => false,
+            Method::Auto => no_tubes,
+        };
+        if separable && !no_tubes && method == Method::Separable {
+            return Err(OrigamiError::InvalidInput {
+                name: "method",
+                value: 0.0,
+                reason: "the separable solution needs zero tube stiffness",
+            });
+        }
+        if separable {
+            let warm_ok = warm && out.shapes.len() == n;
+            let (tensions, conv) = self.separable_lengths(&displacements);
+            if !warm_ok {
+                out.shapes.clear();
+                out.shapes.extend(self.modules.iter().map(|g| g.rest_shape()));
+            }
+            let mut energy = 0.0;
+            let mut clear = true;
+            for m in 0..n {
+                let shape = self.modules[m].try_shape(&self.diag[m], &out.shapes[m])?;
+                energy += crate::energy::module_energy(&self.modules[m], &self.stiff[m], &shape);
+                clear &= self.modules[m].plate_clearances(&shape).iter().all(|c| *c >= -1e-12);
+                out.shapes[m] = shape;
+            }
+            if clear || method == Method::Separable {
+                out.diagonals.clear();
+                out.diagonals.extend(out.shapes.iter().flat_map(|s| s.diagonals));
+                compose_chain_into(&self.modules, &out.shapes, &mut out.modules);
+                let ee = end_effector(&out.modules);
+                out.end_effector = [ee.x, ee.y, ee.z];
+                out.energy = energy;
+                out.tensions = tensions;
+                out.slack = tensions.map(|t| t <= SLACK_TENSION);
+                out.convergence = conv;
+                out.method = Method::Separable;
+                return Ok(());
+            }
+        }
+        let warm_shapes = if warm && out.shapes.len() == n { Some(out.shapes.clone()) } else { None };
+        *out = self.solve_sqp(&displacements, warm_shapes.as_deref())?;
+        Ok(())
     }
 
     /// Minimum-energy shape for stiffness `S` (3N entries, N·m/rad) and tendon displacements
@@ -150,38 +240,28 @@ impl ThreeTendonSolver {
         warm: Option<&[ModuleShape]>,
         method: Method,
     ) -> Result<ThreeTendonSolution> {
-        let stiff = self.check(stiffness, &displacements)?;
-        let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
-        let use_separable = match method {
-            Method::Separable => true,
-            Method::Sqp => false,
-            Method::Auto => no_tubes,
-        };
-        if use_separable {
-            if method == Method::Separable && !no_tubes {
-                return Err(OrigamiError::InvalidInput {
-                    name: "method",
-                    value: 0.0,
-                    reason: "the separable solution needs zero tube stiffness",
-                });
-            }
-            let sol = self.solve_separable_checked(&stiff, &displacements, warm)?;
-            let clear =
-                self.modules.iter().zip(&sol.shapes).all(|(g, s)| g.plate_clearances(s).iter().all(|c| *c >= -1e-12));
-            if clear || method == Method::Separable {
-                return Ok(sol);
-            }
+        let mut out = ThreeTendonSolution::empty();
+        if let Some(w) = warm {
+            out.shapes = w.to_vec();
         }
+        self.solve_into(stiffness, displacements, warm.is_some(), method, &mut out)?;
+        Ok(out)
+    }
+
+    fn solve_sqp(&mut self, displacements: &[f64; 3], warm: Option<&[ModuleShape]>) -> Result<ThreeTendonSolution> {
+        let displacements = *displacements;
+        let stiff = self.stiff.clone();
         // A cold start begins at the exact tube-free solution (cheap, and close to the
         // solution when the tubes are soft compared with the SVJs).
         let cold;
         let start = match warm {
             Some(w) if w.len() == self.modules.len() => w,
             _ => {
-                cold = match self.solve_separable_checked(&stiff, &displacements, None) {
-                    Ok(sep) => sep.shapes,
-                    Err(_) => self.rest_shapes(),
-                };
+                self.separable_lengths(&displacements);
+                let fk: Result<Vec<ModuleShape>> = (0..self.modules.len())
+                    .map(|m| self.modules[m].try_shape(&self.diag[m], &self.modules[m].rest_shape()))
+                    .collect();
+                cold = fk.unwrap_or_else(|_| self.rest_shapes());
                 &cold
             }
         };
@@ -225,45 +305,29 @@ impl ThreeTendonSolver {
         }
     }
 
-    fn solve_separable_checked(
-        &mut self,
-        stiff: &[[f64; 3]],
-        displacements: &[f64; 3],
-        warm: Option<&[ModuleShape]>,
-    ) -> Result<ThreeTendonSolution> {
+    /// The separable solution's diagonals (into `self.diag`), tensions and report.
+    fn separable_lengths(&mut self, displacements: &[f64; 3]) -> ([f64; 3], Convergence) {
         let n = self.modules.len();
-        let mut diagonals = vec![[0.0; 3]; n];
         let mut tensions = [0.0; 3];
         let mut iterations = 0;
         let mut kkt: f64 = 0.0;
         for side in 0..3 {
-            let (t, it, res) = self.separable_side(stiff, side, displacements[side]);
+            let (t, it, res) = self.separable_side(side, displacements[side]);
             tensions[side] = t;
             iterations = iterations.max(it);
             kkt = kkt.max(res);
             for m in 0..n {
-                diagonals[m][side] = self.scratch[m];
+                self.diag[m][side] = self.scratch[m];
             }
         }
-        let mut shapes = Vec::with_capacity(n);
-        let mut energy = 0.0;
-        for m in 0..n {
-            let guess = match warm {
-                Some(w) if w.len() == n => w[m],
-                _ => self.modules[m].rest_shape(),
-            };
-            let shape = self.modules[m].try_shape(&diagonals[m], &guess)?;
-            energy += crate::energy::module_energy(&self.modules[m], &stiff[m], &shape);
-            shapes.push(shape);
-        }
-        let conv = Convergence { iterations, kkt_residual: kkt, violation: 0.0 };
-        Ok(self.package(shapes, energy, tensions, conv, Method::Separable))
+        (tensions, Convergence { iterations, kkt_residual: kkt, violation: 0.0 })
     }
 
     /// One tendon of the separable problem: minimise `sum_j 2 s_j acos(b_j / b_ini_j)^2`
     /// subject to `sum_j b_j <= L`. Writes the lengths to `scratch`; returns the tension
     /// `lambda` (N), the Newton iterations and the relative KKT residual.
-    fn separable_side(&mut self, stiff: &[[f64; 3]], side: usize, displacement: f64) -> (f64, usize, f64) {
+    fn separable_side(&mut self, side: usize, displacement: f64) -> (f64, usize, f64) {
+        let stiff = &self.stiff;
         let n = self.modules.len();
         let rest: f64 = self.modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum();
         let limit = rest - displacement;
