@@ -26,18 +26,18 @@ size_tool="$(command -v arm-none-eabi-size || command -v llvm-size)"
 objcopy_tool="$(command -v arm-none-eabi-objcopy || command -v llvm-objcopy || true)"
 qemu-system-arm --version | head -n 1
 
-# Both builds share one target folder (only the firmware crate differs), so each ELF is copied
-# aside before the other build replaces it.
+# Both builds share the firmware's own target folder (whatever CARGO_TARGET_DIR says; only the
+# firmware crate differs between them), so each ELF is copied aside before the other replaces it.
 elf="$here/target/thumbv7em-none-eabihf/release/reconf-firmware"
 board_elf="$here/target/reconf-firmware-board.elf"
 qemu_elf="$here/target/reconf-firmware-qemu.elf"
 
 step "build: board (release)"
-(cd "$here" && cargo build --release --locked)
+(cd "$here" && CARGO_TARGET_DIR="$here/target" cargo build --release --locked)
 cp "$elf" "$board_elf"
 
 step "build: emulator (release, --features qemu)"
-(cd "$here" && cargo build --release --locked --features qemu)
+(cd "$here" && CARGO_TARGET_DIR="$here/target" cargo build --release --locked --features qemu)
 cp "$elf" "$qemu_elf"
 
 step "artefacts"
