@@ -165,7 +165,7 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
     let silent_from = Instant::now();
     let mut tripped_after = None;
     let mut on_before_trip = false;
-    let deadline = silent_from + Duration::from_millis(1200);
+    let deadline = silent_from + Duration::from_millis(1800);
     while Instant::now() < deadline {
         link.listen_silently(Duration::from_millis(10))?;
         for tel in link.take_telemetry() {
@@ -179,8 +179,11 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
             }
         }
     }
+    // Host-clock bounds: not before the 500 ms (less the last reply's latency), and late by at
+    // most a telemetry period plus scheduling slack on a loaded machine. The exact bound,
+    // 500 ms plus at most one control period, is proven with a mock clock in reconf-control.
     let ok = matches!(tripped_after, Some((after, Some(Fault::HostSilence), true))
-        if after >= Duration::from_millis(450) && after <= Duration::from_millis(800));
+        if after >= Duration::from_millis(450) && after <= Duration::from_millis(1500));
     checks.check(
         "watchdog trips on host silence",
         ok && on_before_trip,
