@@ -1,6 +1,7 @@
 //! The host link against the simulated controller on a pseudo-terminal: handshake, commands,
 //! telemetry, the watchdog, shutdown, and a lost port.
 
+use std::io::Write;
 use std::time::{Duration, Instant};
 
 use reconf_hw::protocol::{Board, CommandError, Fault, HeaterMode, HeaterState, MotorState, N_HEATERS};
@@ -92,4 +93,18 @@ fn nobody_there_fails_the_handshake_in_bounded_time() {
     let r = Link::connect(Box::new(host_side), config);
     assert!(matches!(r, Err(HwError::Handshake { attempts: 3 })), "{r:?}");
     assert!(started.elapsed() < Duration::from_secs(2));
+}
+
+#[test]
+fn line_noise_before_the_handshake_is_survived_and_counted() {
+    let mut sim = SimulatedController::spawn().expect("pty pair");
+    let mut port = sim.take_port().expect("port");
+    // Garbage, a zero (frame end), a truncated frame and an over-long run.
+    let mut noise = vec![0x55u8, 0x13, 0x00, 0x07, 0x42, 0x99, 0x00];
+    noise.extend(std::iter::repeat_n(0xAB, 600));
+    port.write_all(&noise).expect("write noise");
+    let mut link = Link::connect(port, LinkConfig::default()).expect("handshake after noise");
+    let status = link.status().expect("status");
+    assert!(status.telemetry.rx_bad_frames >= 2, "bad frames counted: {}", status.telemetry.rx_bad_frames);
+    link.close().expect("close");
 }
