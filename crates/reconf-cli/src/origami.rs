@@ -879,32 +879,47 @@ fn plot_stack(path: &Path, modules: &[ModuleGeometry], row: &Row) -> Result<()> 
 fn plot_scatter(path: &Path, points: &[([f64; 3], [f64; 3])], n_modules: usize) -> Result<()> {
     ensure_parent(path)?;
     let span = points.iter().flat_map(|(p, _)| p.iter().map(|v| v.abs())).fold(10.0, f64::max) * 1.1;
-    let root = SVGBackend::new(path, (1000, 520)).into_drawing_area();
+    let root = SVGBackend::new(path, (1100, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_err)?;
     let (left, right) = root.split_horizontally(500);
     let normal_len = span * 0.08;
-    for (area, (ia, ib), title) in [(left, (0usize, 2usize), "x-z"), (right, (0, 1), "x-y")] {
-        let (lo, hi) = if ib == 2 { (-span * 0.2, span) } else { (-span, span) };
-        let mut chart = ChartBuilder::on(&area)
-            .caption(
-                format!("{} final shapes of {n_modules} module(s), {title} (mm)", points.len()),
-                ("sans-serif", 16),
-            )
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(40)
-            .build_cartesian_2d(-span..span, lo..hi)
-            .map_err(plot_err)?;
-        chart.configure_mesh().draw().map_err(plot_err)?;
-        for (p, nrm) in points {
-            let a = (p[ia], p[ib]);
-            let b = (p[ia] + nrm[ia] * normal_len, p[ib] + nrm[ib] * normal_len);
-            chart.draw_series(LineSeries::new([a, b], BLACK.mix(0.5))).map_err(plot_err)?;
-        }
-        chart
-            .draw_series(points.iter().map(|(p, _)| Circle::new((p[ia], p[ib]), 3, BLACK.filled())))
-            .map_err(plot_err)?;
+    // Front view (x-z).
+    let mut chart = ChartBuilder::on(&left)
+        .caption(format!("{} final shapes, {n_modules} module(s): x-z (mm)", points.len()), ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(-span..span, -span * 0.2..span)
+        .map_err(plot_err)?;
+    chart.configure_mesh().draw().map_err(plot_err)?;
+    for (p, nrm) in points {
+        let a = (p[0], p[2]);
+        let b = (p[0] + nrm[0] * normal_len, p[2] + nrm[2] * normal_len);
+        chart.draw_series(LineSeries::new([a, b], BLACK.mix(0.5))).map_err(plot_err)?;
     }
+    chart.draw_series(points.iter().map(|(p, _)| Circle::new((p[0], p[2]), 3, BLACK.filled()))).map_err(plot_err)?;
+    // 3D view like Fig. 2.6: plotters' vertical axis is its y, so plot (x, z, y).
+    let mut chart3 = ChartBuilder::on(&right)
+        .caption("3D: top-plate centres and normals (mm)", ("sans-serif", 16))
+        .margin(10)
+        .build_cartesian_3d(-span..span, -span * 0.2..span, -span..span)
+        .map_err(plot_err)?;
+    chart3.with_projection(|mut pb| {
+        pb.yaw = 0.7;
+        pb.pitch = 0.35;
+        pb.scale = 0.85;
+        pb.into_matrix()
+    });
+    chart3.configure_axes().draw().map_err(plot_err)?;
+    for (p, nrm) in points {
+        let a = (p[0], p[2], p[1]);
+        let b = (p[0] + nrm[0] * normal_len, p[2] + nrm[2] * normal_len, p[1] + nrm[1] * normal_len);
+        chart3.draw_series(LineSeries::new([a, b], BLACK.mix(0.5))).map_err(plot_err)?;
+    }
+    chart3
+        .draw_series(points.iter().map(|(p, _)| Circle::new((p[0], p[2], p[1]), 3, BLACK.filled())))
+        .map_err(plot_err)?;
+    chart3.draw_series(std::iter::once(Circle::new((0.0, 0.0, 0.0), 5, RED.filled()))).map_err(plot_err)?;
     root.present().map_err(plot_err)?;
     Ok(())
 }

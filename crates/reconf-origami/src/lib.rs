@@ -97,6 +97,19 @@
 //! zero tube stiffness the three-tendon problem separates into one convex one-dimensional
 //! problem per tendon; [`Method::Separable`] solves that exactly (allocation-free) and is the
 //! test oracle for the SQP.
+//!
+//! Warm starts: every solver takes the previous solution's [`ModuleShape`]s, which fix both
+//! the SQP's start and the kinematic branch (the facet angles `theta`). A cold central-tendon
+//! solve follows the branch from rest in 0.5 mm steps; a cold three-tendon SQP starts at the
+//! tube-free solution. [`ThreeTendonSolver::solve_into`] reuses its output's buffers: on the
+//! separable path it allocates nothing (checked with a counting allocator), which is the step
+//! of the kinematic RL environment.
+//!
+//! # Collision
+//!
+//! [`collision`] builds the chain from `parry3d` shapes (plates as triangular prisms, links as
+//! capsules along their chords) and measures the distance of every part to planar
+//! (half-space) or box obstacles; a finite planar obstacle of section 4.2.2 is a thin box.
 
 #![warn(missing_docs)]
 // Index loops over the three joints/diagonals mirror the thesis's subscripts.
