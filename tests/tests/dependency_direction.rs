@@ -17,7 +17,7 @@ fn normal_deps(package: &str) -> String {
 
 #[test]
 fn solver_crates_do_not_reach_front_ends_or_the_simulator() {
-    for solver in ["reconf-bistable"] {
+    for solver in ["reconf-bistable", "reconf-origami"] {
         let tree = normal_deps(solver);
         for forbidden in
             ["clap", "pyo3", "serialport", "rapier3d", "rapier3d-f64", "mcap", "indicatif", "plotters", "reconf-cli"]
@@ -25,6 +25,19 @@ fn solver_crates_do_not_reach_front_ends_or_the_simulator() {
             assert!(
                 !tree.lines().any(|l| l.split_whitespace().next() == Some(forbidden)),
                 "{solver} depends on {forbidden}:\n{tree}"
+            );
+        }
+    }
+}
+
+#[test]
+fn no_std_crates_reach_no_host_only_crates() {
+    for crate_name in ["reconf-protocol", "reconf-control"] {
+        let tree = normal_deps(crate_name);
+        for forbidden in ["serialport", "reconf-hw", "anyhow", "clap", "pyo3", "nalgebra", "clarabel", "indicatif"] {
+            assert!(
+                !tree.lines().any(|l| l.split_whitespace().next() == Some(forbidden)),
+                "{crate_name} depends on {forbidden}:\n{tree}"
             );
         }
     }

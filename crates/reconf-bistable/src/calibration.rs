@@ -122,7 +122,7 @@ impl Observation {
         }
     }
 
-    /// The unit of [`Self::observed`] and of the model value.
+    /// The unit of the observed and of the model value.
     pub fn unit(&self) -> &'static str {
         match self {
             Observation::RestingAngle { .. } => "deg",

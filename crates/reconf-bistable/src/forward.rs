@@ -2,7 +2,7 @@
 //! the configuration (SB / AB / MS), resting angles, peak and energy barriers.
 //!
 //! Stationary points solve `h(θ) = n k_b θ_in` where `h` (see
-//! [`restoring_moment`](crate::landscape::restoring_moment)) depends on the cable length only.
+//! [`restoring_moment`]) depends on the cable length only.
 //! A [`SpringProfile`] cuts the bending range at the zeros of `h' = U''` into pieces on which
 //! `h` is monotone; each piece holds at most one stationary point, found by bracketed Newton.
 //! So the count is exact, not the outcome of one local search, and for a fixed `L_c` every

@@ -149,8 +149,8 @@ pub struct ForwardArgs {
     pub lc_mm: f64,
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
-    /// Also write the energy landscape plot (SVG).
-    #[arg(long, value_name = "FILE.svg")]
+    /// Also write the energy landscape plot (SVG, or PNG by extension).
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
     pub plot: Option<PathBuf>,
 }
 
@@ -337,8 +337,8 @@ pub struct PhaseArgs {
     pub boundary: bool,
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
-    /// Also write the phase diagram (SVG).
-    #[arg(long, value_name = "FILE.svg")]
+    /// Also write the phase diagram (SVG, or PNG by extension).
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
     pub plot: Option<PathBuf>,
 }
 
@@ -440,8 +440,8 @@ pub struct FeasibleArgs {
     pub samples: usize,
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
-    /// Also write both regions (SVG).
-    #[arg(long, value_name = "FILE.svg")]
+    /// Also write both regions (SVG, or PNG by extension).
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
     pub plot: Option<PathBuf>,
 }
 

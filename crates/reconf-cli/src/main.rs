@@ -65,7 +65,6 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    output::reset_sigpipe();
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         // -- dispatch: bistable --

@@ -52,10 +52,6 @@ pub fn print(text: &str) -> anyhow::Result<()> {
     }
 }
 
-/// Rust ignores SIGPIPE by default, which turns `| head` into an error; we handle
-/// `BrokenPipe` in [`print`] instead, so nothing to do here but keep the hook explicit.
-pub fn reset_sigpipe() {}
-
 /// Maps the command's result to an exit code and prints the error chain on stderr.
 pub fn finish(result: anyhow::Result<()>) -> ExitCode {
     match result {

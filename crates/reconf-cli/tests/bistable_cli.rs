@@ -176,6 +176,11 @@ fn plots_are_written_as_svg() {
             .success()
     );
     assert!(std::fs::read_to_string(&path).unwrap().contains("Energy landscape"));
+    let path = dir.join("regions.png");
+    assert!(cli(&["feasible-region", "--samples", "10", "--plot", path.to_str().unwrap()]).status.success());
+    assert_eq!(&std::fs::read(&path).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    let out = cli(&["forward-el", "--theta-in-deg", "10", "--lc-mm", "20", "--plot", "plot.jpg"]);
+    assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
 }
 
