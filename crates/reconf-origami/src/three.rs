@@ -251,20 +251,21 @@ impl ThreeTendonSolver {
     fn solve_sqp(&mut self, displacements: &[f64; 3], warm: Option<&[ModuleShape]>) -> Result<ThreeTendonSolution> {
         let displacements = *displacements;
         let stiff = self.stiff.clone();
-        // A cold start begins at the exact tube-free solution (cheap, and close to the
-        // solution when the tubes are soft compared with the SVJs).
-        let cold;
-        let start = match warm {
-            Some(w) if w.len() == self.modules.len() => w,
-            _ => {
-                self.separable_lengths(&displacements);
-                let fk: Result<Vec<ModuleShape>> = (0..self.modules.len())
-                    .map(|m| self.modules[m].try_shape(&self.diag[m], &self.modules[m].rest_shape()))
-                    .collect();
-                cold = fk.unwrap_or_else(|_| self.rest_shapes());
-                &cold
+        // Start at the exact tube-free solution (cheap, and close when the tubes are soft
+        // compared with the SVJs); a warm start supplies the kinematic branch, and is the start
+        // itself if the tube-free shape cannot be reached from it.
+        self.separable_lengths(&displacements);
+        let n = self.modules.len();
+        let warm = warm.filter(|w| w.len() == n);
+        let mut start: Vec<ModuleShape> = Vec::with_capacity(n);
+        for m in 0..n {
+            let guess = warm.map_or_else(|| self.modules[m].rest_shape(), |w| w[m]);
+            match self.modules[m].try_shape(&self.diag[m], &guess) {
+                Ok(shape) => start.push(shape),
+                Err(_) => start.push(guess),
             }
-        };
+        }
+        let start = &start;
         // Without the plate rows first (a smaller subproblem); if the result has a plate
         // passing the other, solve again with the clearances as constraints.
         let tendons = TendonModel::Three { displacements };

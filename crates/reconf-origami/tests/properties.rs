@@ -110,7 +110,7 @@ fn slack_tendons_leave_the_rest_shape() {
 
 #[test]
 fn sqp_matches_the_exact_separable_solution_without_tubes() {
-    for n in [1, 2, 5] {
+    for n in [1, 2, 5, 8] {
         let mut solver = ThreeTendonSolver::try_new(chain(n, 0.0)).expect("solver");
         let s: Vec<f64> = (0..3 * n).map(|i| K * (0.4 + 0.37 * (i % 5) as f64)).collect();
         let d = [6.0 * MM, 1.5 * MM, -MM];
@@ -141,6 +141,62 @@ fn sqp_matches_the_exact_separable_solution_without_tubes() {
         }
         assert!(sqp.convergence.kkt_residual < 1e-7 && exact.convergence.kkt_residual < 1e-9);
     }
+}
+
+/// Independent check of the KKT conditions of a three-tendon solution with tube stiffness:
+/// the total energy (Eq. 4.12, evaluated from scratch by forward kinematics) has the
+/// derivative `-tension` along every moving diagonal, and no straight diagonal could lower it
+/// by bending against its tendon's tension.
+#[test]
+fn sqp_solution_satisfies_kkt_by_finite_differences() {
+    let modules = chain(3, 2e-4);
+    let mut solver = ThreeTendonSolver::try_new(modules.clone()).expect("solver");
+    let s: Vec<f64> = (0..9).map(|i| K * (0.5 + 0.21 * i as f64)).collect();
+    let d = [9.0 * MM, 4.0 * MM, 1.0 * MM];
+    let sol = solver.solve(&s, d, None, Method::Sqp).expect("sqp");
+    let total_energy = |b: &[f64]| -> f64 {
+        (0..3)
+            .map(|m| {
+                let bm = [b[3 * m], b[3 * m + 1], b[3 * m + 2]];
+                let shape = modules[m].try_shape(&bm, &sol.shapes()[m]).expect("fk");
+                let k = [s[3 * m], s[3 * m + 1], s[3 * m + 2]];
+                reconf_origami::energy::module_energy(&modules[m], &k, &shape)
+            })
+            .sum()
+    };
+    let rest = modules[0].diagonal_rest_lengths()[0];
+    let h = 1e-6 * MM;
+    let mut moving = 0;
+    for (v, b) in sol.diagonals.iter().enumerate() {
+        let side = v % 3;
+        let derivative = if *b < rest * (1.0 - 1e-6) {
+            moving += 1;
+            let mut plus = sol.diagonals.clone();
+            let mut minus = sol.diagonals.clone();
+            plus[v] += h;
+            minus[v] -= h;
+            (total_energy(&plus) - total_energy(&minus)) / (2.0 * h)
+        } else {
+            // Straight: only shortening is possible; it must not pay less than the tension.
+            let mut minus = sol.diagonals.clone();
+            minus[v] -= h;
+            let slope = (total_energy(&sol.diagonals) - total_energy(&minus)) / h;
+            assert!(
+                slope <= -sol.tensions[side] + 1e-4 * sol.tensions[side].max(1e-3),
+                "{v}: {slope} vs {:?}",
+                sol.tensions
+            );
+            continue;
+        };
+        let scale = sol.tensions[side].max(4.0 * s[v] / rest);
+        assert!(
+            (derivative + sol.tensions[side]).abs() < 1e-4 * scale,
+            "{v}: dE/db = {derivative}, tension {:?}",
+            sol.tensions
+        );
+    }
+    assert!(moving >= 3, "the test needs moving diagonals");
+    assert!(sol.convergence.kkt_residual < 1e-7);
 }
 
 #[test]
