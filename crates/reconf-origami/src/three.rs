@@ -370,16 +370,19 @@ impl ThreeTendonSolver {
                 let (_, d1, dd) = acos_squared(x);
                 d2 = dd;
                 let f = -d1 - target;
+                if f.abs() <= 1e-14 * target {
+                    break;
+                }
                 if f > 0.0 {
                     lo = x
                 } else {
                     hi = x
                 }
                 let mut next = x + f / dd;
-                if next.is_nan() || next <= lo || next >= hi {
+                if next.is_nan() || next < lo || next > hi {
                     next = 0.5 * (lo + hi);
                 }
-                let done = (next - x).abs() < 1e-15;
+                let done = (next - x).abs() < 1e-15 || hi - lo < 1e-15;
                 x = next;
                 if done {
                     break;
@@ -408,7 +411,7 @@ impl ThreeTendonSolver {
                 slope += db;
             }
             let f = total - limit;
-            if f.abs() < 1e-15 * rest {
+            if f.abs() < 1e-13 * rest {
                 break;
             }
             if f > 0.0 {
