@@ -782,41 +782,34 @@ pub fn demo(args: DemoArgs) -> Result<()> {
         "  symmetric threshold: bistable at theta_in = 0 below L_c = {:.2} mm (published 36.1)\n",
         m_to_mm(phase::symmetric_threshold_lc(&module))
     );
-    let _ = writeln!(s, "inverse solve, desired resting angles -> tuning:");
-    for (a, b) in [(-90.0, 60.0), (-120.0, 60.0), (-90.0, 90.0)] {
-        match inverse::for_resting_angles(&module, deg_to_rad(a), deg_to_rad(b)) {
-            Ok(sols) => {
-                for sol in sols {
-                    let _ = writeln!(
-                        s,
-                        "  ({a:>6.1}, {b:>5.1}) deg -> theta_in = {:>7.2} deg, L_c = {:>6.2} mm",
+    let report = |target: String, result: reconf_bistable::Result<Vec<InverseSolution>>| -> String {
+        match result {
+            Ok(sols) => sols
+                .iter()
+                .map(|sol| {
+                    format!(
+                        "  {target} -> theta_in = {:>7.2} deg, L_c = {:>6.2} mm\n",
                         rad_to_deg(sol.tuning.theta_in),
                         m_to_mm(sol.tuning.l_c)
-                    );
-                }
-            }
-            Err(e) => {
-                let _ = writeln!(s, "  ({a}, {b}) deg: {e}");
-            }
+                    )
+                })
+                .collect(),
+            Err(e) => format!("  {target}: {e}\n"),
         }
+    };
+    s.push_str("inverse solve, desired resting angles -> tuning:\n");
+    for (a, b, printed) in
+        [(-90.0, 60.0, "(-57.39, 27.11)"), (-120.0, 60.0, "(-88.4, 13.4)"), (-90.0, 90.0, "(0, 21.2)")]
+    {
+        let line = report(
+            format!("({a:>6.1}, {b:>5.1}) deg"),
+            inverse::for_resting_angles(&module, deg_to_rad(a), deg_to_rad(b)),
+        );
+        s += &format!("{}   (thesis prints {printed}; see docs/bistable-model.md)\n", line.trim_end());
     }
-    let _ = writeln!(s, "inverse solve, desired barriers -> tuning:");
+    s.push_str("inverse solve, desired barriers -> tuning:\n");
     for (el, er) in [(50.0, 50.0), (25.0, 80.0)] {
-        match inverse::for_barriers(&module, mj_to_j(el), mj_to_j(er)) {
-            Ok(sols) => {
-                for sol in sols {
-                    let _ = writeln!(
-                        s,
-                        "  ({el:>5.1}, {er:>5.1}) mJ -> theta_in = {:>7.2} deg, L_c = {:>6.2} mm",
-                        rad_to_deg(sol.tuning.theta_in),
-                        m_to_mm(sol.tuning.l_c)
-                    );
-                }
-            }
-            Err(e) => {
-                let _ = writeln!(s, "  ({el}, {er}) mJ: {e}");
-            }
-        }
+        s += &report(format!("({el:>5.1}, {er:>5.1}) mJ"), inverse::for_barriers(&module, mj_to_j(el), mj_to_j(er)));
     }
     let landscape_path = args.out.join("energy-landscape.svg");
     plot::landscape(&landscape_path, &module, &plotted[..3])?;
