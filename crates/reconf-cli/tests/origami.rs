@@ -243,3 +243,18 @@ half_extents_mm = [2, 30, 30]
     let out = cli(&["solve-shape", "--stack", bad.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "1"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn snapshots_of_help_and_table_output() {
+    let text = |args: &[&str]| String::from_utf8_lossy(&cli(args).stdout).into_owned();
+    insta::assert_snapshot!("origami_solve_shape_help", text(&["solve-shape", "--help"]));
+    insta::assert_snapshot!("origami_enumerate_shapes_help", text(&["enumerate-shapes", "--help"]));
+    insta::assert_snapshot!(
+        "origami_t_m1_table",
+        text(&["solve-shape", "--chirality", "CCW", "--soft", "0,0,1", "--final"])
+            .lines()
+            .filter(|l| !l.starts_with("solver:"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}
