@@ -7,6 +7,8 @@ Problem: N = 2, 4, 5 modules (CW, CCW alternating, default preset), seeded SVJ s
 in which an analytic gradient is easy): minimise sum 2 s acos(b / b_ini)^2 subject to
 sum_j b_i^j <= N b_ini - D_i (Eq. 4.11) and b_min <= b <= b_ini. Every solve starts cold.
 Prints one line per solver and N with the median wall time per solve and the ratio to SLSQP.
+With k_tube > 0 the problem is the general, non-separable one: the SLSQP reference solves
+the tube-free problem, so the last column there is the tubes' effect, not an error.
 Run: .venv/bin/python benches/slsqp_origami.py  (after `maturin develop --release`)
 """
 
@@ -94,10 +96,13 @@ def main():
             ("reconf separable (k_tube = 0)", 0.0, "separable"),
             ("reconf SQP/clarabel (k_tube = 0)", 0.0, "sqp"),
             ("reconf SQP/clarabel (k_tube > 0)", None, "sqp"),
+            ("reconf Newton (k_tube > 0)", None, "newton"),
         ]
         for label, k_tube, method in runs:
             chain = origami.ThreeTendonChain(chir, k_tube_nm_per_rad=k_tube)
             sol = chain.solve(s, D, warm=False, method=method)
+            if method == "newton" and sol["path"] != "newton":
+                raise RuntimeError(f"fast path fell back to the SQP for N = {n}")
             err = float(np.max(np.abs(sol["diagonals_mm"] - ref)))
             t = median_time(lambda: chain.solve(s, D, warm=False, method=method), 200)
             print(f"{label:<34} {n:>2} {t * 1e3:>15.3f} ms {t_slsqp / t:>13.1f} {err:>12.2e}")

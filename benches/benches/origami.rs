@@ -1,5 +1,6 @@
 //! Origami modules: the single-module sweep to a final shape, the three-tendon solve for
-//! N = 2, 4, 5 (cold and warm started, SQP with tube stiffness and the exact separable path),
+//! N = 2, 4, 5 (cold and warm started: the clarabel SQP and the certified Newton fast path
+//! with tube stiffness, and the exact separable path without),
 //! and the 8^4 final-shape enumeration. Compare with `benches/slsqp_origami.py`
 //! (see BENCHMARKS.md).
 
@@ -50,7 +51,9 @@ fn benches(c: &mut Criterion) {
     });
     for n in [2usize, 4, 5] {
         let s = stiffness(n);
-        for (label, tube, method) in [("sqp", 5e-5, Method::Sqp), ("separable", 0.0, Method::Separable)] {
+        for (label, tube, method) in
+            [("sqp", 5e-5, Method::Sqp), ("newton", 5e-5, Method::Newton), ("separable", 0.0, Method::Separable)]
+        {
             let mut solver = ThreeTendonSolver::try_new(chain(n, tube)).unwrap_or_else(|e| panic!("{e}"));
             let base = solver.solve(&s, D, None, method).unwrap_or_else(|e| panic!("{e}"));
             let warm = base.shapes().to_vec();

@@ -9,7 +9,8 @@ use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, part_distances};
 use reconf_origami::geometry::MM;
 use reconf_origami::three::ThreeTendonSolution;
 use reconf_origami::{
-    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, OrigamiError, ThreeTendonSolver, TopFrame,
+    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, OrigamiError, SolvePath, ThreeTendonSolver,
+    TopFrame,
 };
 
 use crate::errors;
@@ -282,9 +283,10 @@ impl ThreeTendonChain {
             "auto" => Method::Auto,
             "sqp" => Method::Sqp,
             "separable" => Method::Separable,
+            "newton" => Method::Newton,
             other => {
                 return Err(errors::InvalidParameterError::new_err(format!(
-                    "method must be 'auto', 'sqp' or 'separable', got {other:?}"
+                    "method must be 'auto', 'sqp', 'newton' or 'separable', got {other:?}"
                 )));
             }
         };
@@ -307,6 +309,13 @@ impl ThreeTendonChain {
         out.set_item("iterations", sol.convergence.iterations)?;
         out.set_item("kkt_residual", sol.convergence.kkt_residual)?;
         out.set_item("method", format!("{:?}", sol.method).to_lowercase())?;
+        let path = match sol.convergence.path {
+            SolvePath::Sqp => "sqp",
+            SolvePath::Separable => "separable",
+            SolvePath::Newton => "newton",
+            SolvePath::SqpAfterNewton => "sqp_after_newton",
+        };
+        out.set_item("path", path)?;
         if !self.obstacles.is_empty() {
             let d = part_distances(self.solver.modules(), sol.shapes(), &self.obstacles, self.link_radius)
                 .map_err(errors::origami)?;

@@ -164,6 +164,57 @@ impl ModuleGeometry {
         Ok(ModuleShape { diagonals: *diagonals, theta, pose, top_joints })
     }
 
+    /// Derivatives of the top joints of `shape` with respect to the diagonal lengths:
+    /// `out[j]` has the columns `d Q_j / d b_i`, by the implicit function theorem on the
+    /// closure equations of Eq. 2.7 (exact at a converged shape). `None` where the facet
+    /// angles are singular (the Jacobian of Eq. 2.7 cannot be inverted).
+    pub(crate) fn joint_jacobians(&self, shape: &ModuleShape) -> Option<[Matrix3<f64>; 3]> {
+        let mut q = [Vector3::zeros(); 3];
+        let mut t = [Vector3::zeros(); 3];
+        // Partial derivative of Q_j with respect to its own diagonal at fixed theta.
+        let mut qb = [Vector3::zeros(); 3];
+        for j in 0..3 {
+            let d = self.diagonal_of_top(j);
+            let b = shape.diagonals[d];
+            let c = self.circle(j, b)?;
+            let a = self.vertical_lengths()[j];
+            let pa = self.bottom_joints()[j];
+            let pk = self.bottom_joints()[self.diagonal_bottom_of_top(j)];
+            let axis = pk - pa;
+            let l = axis.norm();
+            let u = axis / l;
+            let along = (a * a + l * l - b * b) / (2.0 * l);
+            let (s, co) = shape.theta[j].sin_cos();
+            let radial = c.e1 * co + c.e2 * s;
+            q[j] = c.centre + radial * c.radius;
+            t[j] = (c.e2 * co - c.e1 * s) * c.radius;
+            qb[j] = u * (-b / l) + radial * (along * b / (l * c.radius));
+        }
+        let mut jac = Matrix3::zeros();
+        let mut fb = Matrix3::zeros();
+        for m in 0..3 {
+            let n = (m + 1) % 3;
+            let diff = q[m] - q[n];
+            jac[(m, m)] += diff.dot(&t[m]);
+            jac[(m, n)] -= diff.dot(&t[n]);
+            fb[(m, self.diagonal_of_top(m))] += diff.dot(&qb[m]);
+            fb[(m, self.diagonal_of_top(n))] -= diff.dot(&qb[n]);
+        }
+        let inv: Matrix3<f64> = jac.try_inverse()?;
+        let dtheta = -(inv * fb);
+        let mut out = [Matrix3::zeros(); 3];
+        for j in 0..3 {
+            for i in 0..3 {
+                let mut col = t[j] * dtheta[(j, i)];
+                if i == self.diagonal_of_top(j) {
+                    col += qb[j];
+                }
+                out[j].set_column(i, &col);
+            }
+        }
+        Some(out)
+    }
+
     /// Tendon displacement of the central tendon, Eq. 2.9: `|d_ini| - |d|`, m.
     pub fn central_tendon_displacement(&self, shape: &ModuleShape) -> f64 {
         self.rest_pose().translation.norm() - shape.pose.translation.norm()

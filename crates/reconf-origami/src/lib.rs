@@ -1,7 +1,8 @@
 //! Origami modules with variable-stiffness joints (chapters 2 and 4 of the dissertation):
 //! forward kinematics (Eqs. 2.3-2.9), the X-Y-Z Euler convention of section 2.3, the
 //! minimum-energy shapes of Eq. 2.10 under a central tendon (chapter 2) or three
-//! tension-only tendons (Eq. 4.11, section 4.2.1), solved by SQP with `clarabel`, and the
+//! tension-only tendons (Eq. 4.11, section 4.2.1), solved by SQP with `clarabel` (with a
+//! certified Newton fast path for the three-tendon case), and the
 //! chain's collision with planar and box obstacles (`parry3d`).
 //!
 //! No I/O: callers (the CLI, the Python bridge) read files and print.
@@ -98,6 +99,16 @@
 //! problem per tendon; [`Method::Separable`] solves that exactly (allocation-free) and is the
 //! test oracle for the SQP.
 //!
+//! With tube stiffness the three-tendon solve first takes a fast path ([`Method::Newton`], the
+//! default through [`Method::Auto`]): from the separable solution, an active-set Newton
+//! method on the reduced KKT system (exact analytic gradients of Eq. 2.10 through the
+//! kinematics, block-diagonal Hessian, the tendon rows eliminated by a 3x3 Schur
+//! complement), allocation-free. Its result is returned only when it passes the same KKT
+//! test as the SQP (stationarity and bound-multiplier signs below
+//! [`SolverSettings::kkt_tolerance`], taut tendons met with equality and non-negative
+//! tensions, moving diagonals inside their bounds, plates clear); otherwise clarabel's SQP
+//! solves the problem. [`Convergence::path`] says which path produced a solution.
+//!
 //! Warm starts: every solver takes the previous solution's [`ModuleShape`]s, which fix both
 //! the SQP's start and the kinematic branch (the facet angles `theta`). A cold central-tendon
 //! solve follows the branch from rest in 0.5 mm steps; a cold three-tendon SQP starts at the
@@ -122,6 +133,7 @@ pub mod energy;
 pub mod error;
 pub mod geometry;
 pub mod kinematics;
+mod newton;
 pub mod pose;
 mod sqp;
 pub mod three;
@@ -132,5 +144,5 @@ pub use error::{OrigamiError, Result};
 pub use geometry::{Chirality, ModuleGeometry, ModuleGeometrySpec, TopFrame};
 pub use kinematics::ModuleShape;
 pub use pose::Pose;
-pub use sqp::{Convergence, SolverSettings};
+pub use sqp::{Convergence, SolvePath, SolverSettings};
 pub use three::{Method, ThreeTendonSolution, ThreeTendonSolver};

@@ -55,6 +55,22 @@ pub struct Convergence {
     pub kkt_residual: f64,
     /// Largest constraint violation, relative to the mean rest length.
     pub violation: f64,
+    /// Which path produced the solution.
+    pub path: SolvePath,
+}
+
+/// The path that produced a solution (see [`Convergence::path`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum SolvePath {
+    /// The clarabel SQP, asked for directly (or the central-tendon solver).
+    #[default]
+    Sqp,
+    /// The exact separable solution (no tube stiffness).
+    Separable,
+    /// The certified active-set Newton fast path (three tendons).
+    Newton,
+    /// The clarabel SQP after the fast path could not certify a solution.
+    SqpAfterNewton,
 }
 
 /// The tendon model of a chain problem.
@@ -593,7 +609,12 @@ impl ChainSqp {
                 })
                 .collect()
         };
-        ChainSolution { shapes, energy, convergence: Convergence { iterations, kkt_residual, violation }, tensions }
+        ChainSolution {
+            shapes,
+            energy,
+            convergence: Convergence { iterations, kkt_residual, violation, path: SolvePath::Sqp },
+            tensions,
+        }
     }
 }
 

@@ -12,7 +12,8 @@ use crate::energy::acos_squared;
 use crate::error::{OrigamiError, Result, finite, positive};
 use crate::geometry::{MM, ModuleGeometry};
 use crate::kinematics::ModuleShape;
-use crate::sqp::{ChainSqp, Convergence, SolverSettings, TendonModel};
+use crate::newton::{NewtonWork, Problem, TubeRest};
+use crate::sqp::{ChainSqp, Convergence, SolvePath, SolverSettings, TendonModel};
 
 /// A solved three-tendon configuration.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -63,7 +64,7 @@ impl ThreeTendonSolution {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
 pub enum Method {
     /// Pick [`Method::Separable`] when every tube stiffness is zero and the plates stay
-    /// clear, else [`Method::Sqp`].
+    /// clear, else [`Method::Newton`] (which falls back to the SQP).
     #[default]
     Auto,
     /// Clarabel-based SQP (any tube stiffness, plate clearances as constraints).
@@ -71,6 +72,12 @@ pub enum Method {
     /// The exact separable solution for zero tube stiffness: one convex one-dimensional
     /// problem per tendon, equal marginal energy along each tendon.
     Separable,
+    /// Fast path for any tube stiffness: an active-set Newton method on the reduced KKT
+    /// system (analytic gradients, block-diagonal Hessian, Schur complement on the tendon
+    /// rows) started at the separable solution. A solution is returned only when it passes
+    /// the SQP's KKT test; otherwise the clarabel SQP solves the problem
+    /// ([`SolvePath::SqpAfterNewton`], and the solution's method is [`Method::Sqp`]).
+    Newton,
 }
 
 /// Reusable solver for one chain (allocation-free per solve in the separable path).
@@ -86,6 +93,10 @@ pub struct ThreeTendonSolver {
     scratch: Vec<f64>,
     stiff: Vec<[f64; 3]>,
     diag: Vec<[f64; 3]>,
+    tubes: Vec<TubeRest>,
+    rest_shapes: Vec<ModuleShape>,
+    guesses: Vec<ModuleShape>,
+    newton: NewtonWork,
 }
 
 /// Tension below which a tendon counts as slack (N).
@@ -105,7 +116,12 @@ impl ThreeTendonSolver {
         // The tendon rows are linear and the bounds keep the kinematics closed, so no trust
         // region beyond the bounds is needed (a large cold-start pull stays feasible).
         let settings = SolverSettings { trust_radius: 1.0, ..SolverSettings::default() };
+        let rest_shapes: Vec<ModuleShape> = modules.iter().map(|g| g.rest_shape()).collect();
         Ok(Self {
+            tubes: modules.iter().map(TubeRest::new).collect(),
+            guesses: rest_shapes.clone(),
+            newton: NewtonWork::new(n, &rest_shapes),
+            rest_shapes,
             modules,
             sqp_free,
             sqp,
@@ -187,7 +203,7 @@ impl ThreeTendonSolver {
         let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
         let separable = match method {
             Method::Separable => true,
-            Method::Sqp => false,
+            Method::Sqp | Method::Newton => false,
             Method::Auto => no_tubes,
         };
         if separable && !no_tubes && method == Method::Separable {
@@ -221,14 +237,85 @@ impl ThreeTendonSolver {
                 out.energy = energy;
                 out.tensions = tensions;
                 out.slack = tensions.map(|t| t <= SLACK_TENSION);
-                out.convergence = conv;
+                out.convergence = Convergence { path: SolvePath::Separable, ..conv };
                 out.method = Method::Separable;
                 return Ok(());
             }
         }
+        let fast = matches!(method, Method::Newton) || (method == Method::Auto && !separable);
+        if fast && self.solve_newton(&displacements, warm, out) {
+            return Ok(());
+        }
         let warm_shapes = if warm && out.shapes.len() == n { Some(out.shapes.clone()) } else { None };
         *out = self.solve_sqp(&displacements, warm_shapes.as_deref())?;
+        if fast {
+            out.convergence.path = SolvePath::SqpAfterNewton;
+        }
         Ok(())
+    }
+
+    /// The fast path ([`Method::Newton`]): writes a certified solution into `out` and returns
+    /// `true`, or leaves `out` alone and returns `false`. Allocation-free once `out` has been
+    /// filled for this chain.
+    fn solve_newton(&mut self, displacements: &[f64; 3], warm: bool, out: &mut ThreeTendonSolution) -> bool {
+        let n = self.modules.len();
+        self.separable_lengths(displacements);
+        let warm_ok = warm && out.shapes.len() == n;
+        for m in 0..n {
+            let b_ini = self.modules[m].diagonal_rest_lengths();
+            self.newton.x[m] = [0, 1, 2].map(|i| self.diag[m][i] / b_ini[i]);
+            self.guesses[m] = if warm_ok { out.shapes[m] } else { self.rest_shapes[m] };
+        }
+        let problem = Problem {
+            modules: &self.modules,
+            tubes: &self.tubes,
+            stiff: &self.stiff,
+            lower: &self.lower,
+            rest_shapes: &self.rest_shapes,
+            guesses: &self.guesses,
+            displacements: *displacements,
+            kkt_tolerance: self.settings.kkt_tolerance,
+        };
+        if self.newton.solve(&problem).is_err() {
+            return false;
+        }
+        let work = &self.newton;
+        // Plates not passing through each other (the SQP handles contact).
+        for m in 0..n {
+            if work.x[m].iter().any(|x| *x < 1.0)
+                && self.modules[m].plate_clearances(&work.evals[m].shape).iter().any(|c| *c < 0.0)
+            {
+                return false;
+            }
+        }
+        let b_ref =
+            self.modules.iter().map(|g| g.diagonal_rest_lengths().iter().sum::<f64>()).sum::<f64>() / (3.0 * n as f64);
+        let mut violation: f64 = 0.0;
+        for side in 0..3 {
+            let limit: f64 =
+                self.modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum::<f64>() - displacements[side];
+            let used: f64 = work.evals.iter().map(|e| e.shape.diagonals[side]).sum();
+            // A taut tendon meets its row with equality.
+            let gap = if displacements[side] > 0.0 { (used - limit).abs() } else { (used - limit).max(0.0) };
+            violation = violation.max(gap / b_ref);
+        }
+        if violation >= self.settings.feasibility_tolerance {
+            return false;
+        }
+        out.shapes.clear();
+        out.shapes.extend(work.evals.iter().map(|e| e.shape));
+        out.diagonals.clear();
+        out.diagonals.extend(out.shapes.iter().flat_map(|s| s.diagonals));
+        compose_chain_into(&self.modules, &out.shapes, &mut out.modules);
+        let ee = end_effector(&out.modules);
+        out.end_effector = [ee.x, ee.y, ee.z];
+        out.energy = work.evals.iter().map(|e| e.energy).sum();
+        out.tensions = [0, 1, 2].map(|i| if displacements[i] <= 0.0 { 0.0 } else { work.tensions[i] });
+        out.slack = out.tensions.map(|t| t <= SLACK_TENSION);
+        out.convergence =
+            Convergence { iterations: work.iterations, kkt_residual: work.kkt, violation, path: SolvePath::Newton };
+        out.method = Method::Newton;
+        true
     }
 
     /// Minimum-energy shape for stiffness `S` (3N entries, N·m/rad) and tendon displacements
@@ -321,7 +408,7 @@ impl ThreeTendonSolver {
                 self.diag[m][side] = self.scratch[m];
             }
         }
-        (tensions, Convergence { iterations, kkt_residual: kkt, violation: 0.0 })
+        (tensions, Convergence { iterations, kkt_residual: kkt, violation: 0.0, path: SolvePath::Separable })
     }
 
     /// One tendon of the separable problem: minimise `sum_j 2 s_j acos(b_j / b_ini_j)^2`

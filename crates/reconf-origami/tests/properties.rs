@@ -5,7 +5,7 @@ use proptest::prelude::*;
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates};
 use reconf_origami::geometry::mirror_diagonal_index;
 use reconf_origami::{
-    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, OrigamiError, ThreeTendonSolver, TopFrame,
+    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, OrigamiError, SolvePath, ThreeTendonSolver, TopFrame,
 };
 
 const MM: f64 = 1e-3;
@@ -149,11 +149,19 @@ fn sqp_matches_the_exact_separable_solution_without_tubes() {
 /// by bending against its tendon's tension.
 #[test]
 fn sqp_solution_satisfies_kkt_by_finite_differences() {
+    for (method, path) in [(Method::Sqp, SolvePath::Sqp), (Method::Newton, SolvePath::Newton)] {
+        for d in [[9.0 * MM, 4.0 * MM, 1.0 * MM], [14.0 * MM, 11.0 * MM, 3.0 * MM]] {
+            check_kkt_by_finite_differences(method, path, d);
+        }
+    }
+}
+
+fn check_kkt_by_finite_differences(method: Method, path: SolvePath, d: [f64; 3]) {
     let modules = chain(3, 2e-4);
     let mut solver = ThreeTendonSolver::try_new(modules.clone()).expect("solver");
     let s: Vec<f64> = (0..9).map(|i| K * (0.5 + 0.21 * i as f64)).collect();
-    let d = [9.0 * MM, 4.0 * MM, 1.0 * MM];
-    let sol = solver.solve(&s, d, None, Method::Sqp).expect("sqp");
+    let sol = solver.solve(&s, d, None, method).expect("solve");
+    assert_eq!(sol.convergence.path, path);
     let total_energy = |b: &[f64]| -> f64 {
         (0..3)
             .map(|m| {
@@ -272,6 +280,8 @@ proptest! {
         let stiffness: Vec<f64> = s.iter().map(|v| v * K).collect();
         let d = [d[0] * MM, d[1] * MM, d[2] * MM];
         let sol = solver.solve(&stiffness, d, None, Method::Auto).expect("solve");
+        let expected = if tube > 0.0 { SolvePath::Newton } else { SolvePath::Separable };
+        prop_assert_eq!(sol.convergence.path, expected);
         prop_assert!(sol.energy >= 0.0);
         prop_assert!(sol.convergence.kkt_residual < 1e-7);
         let rest = solver.modules()[0].diagonal_rest_lengths()[0];
@@ -289,6 +299,16 @@ proptest! {
         }
         for b in &sol.diagonals {
             prop_assert!(*b <= rest * (1.0 + 1e-12) && *b > 0.0);
+        }
+        // The fast path agrees with the clarabel SQP.
+        if tube > 0.0 {
+            let sqp = solver.solve(&stiffness, d, None, Method::Sqp).expect("sqp");
+            prop_assert_eq!(sqp.convergence.path, SolvePath::Sqp);
+            for (a, b) in sol.diagonals.iter().zip(&sqp.diagonals) {
+                prop_assert!((a - b).abs() < 1e-6 * rest, "{} vs {}", a, b);
+            }
+            prop_assert!((sol.energy - sqp.energy).abs() <= 1e-7 * sqp.energy.max(1e-12));
+            prop_assert_eq!(sol.slack, sqp.slack);
         }
         // Warm start from the solution reproduces it.
         let again = solver.solve(&stiffness, d, Some(sol.shapes()), Method::Auto).expect("warm");
