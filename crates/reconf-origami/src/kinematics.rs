@@ -38,14 +38,6 @@ struct Circle {
 }
 
 impl Circle {
-    fn point(&self, theta: f64) -> Vector3<f64> {
-        let (s, c) = theta.sin_cos();
-        self.centre + (self.e1 * c + self.e2 * s) * self.radius
-    }
-    fn tangent(&self, theta: f64) -> Vector3<f64> {
-        let (s, c) = theta.sin_cos();
-        (self.e2 * c - self.e1 * s) * self.radius
-    }
     fn angle_of(&self, point: &Vector3<f64>) -> f64 {
         let w = point - self.centre;
         w.dot(&self.e2).atan2(w.dot(&self.e1))
@@ -117,23 +109,27 @@ impl ModuleGeometry {
         let sides = self.top_sides();
         let scale = sides[0] * sides[0];
         let mut theta = guess.theta;
-        let residual = |theta: &[f64; 3]| -> [f64; 3] {
-            let q = [circles[0].point(theta[0]), circles[1].point(theta[1]), circles[2].point(theta[2])];
-            [0, 1, 2].map(|m| {
+        // Points (and the sines and cosines behind them) at a set of angles, and the
+        // closure residuals of Eq. 2.7; each angle's sine and cosine is computed once.
+        let at = |theta: &[f64; 3]| {
+            let sc = theta.map(f64::sin_cos);
+            let q = [0, 1, 2]
+                .map(|j| circles[j].centre + (circles[j].e1 * sc[j].1 + circles[j].e2 * sc[j].0) * circles[j].radius);
+            let f = [0, 1, 2].map(|m| {
                 let n = (m + 1) % 3;
                 ((q[m] - q[n]).norm_squared() - sides[m] * sides[m]) / scale
-            })
+            });
+            (sc, q, f)
         };
         let norm = |f: &[f64; 3]| f.iter().fold(0.0_f64, |acc, x| acc.max(x.abs()));
-        let mut f = residual(&theta);
+        let (mut sc, mut q, mut f) = at(&theta);
         let mut iterations = 0;
         while norm(&f) > 1e-15 {
             if iterations >= NEWTON_MAX_ITER {
                 return Err(fail(norm(&f) * sides[0], iterations));
             }
             iterations += 1;
-            let q = [circles[0].point(theta[0]), circles[1].point(theta[1]), circles[2].point(theta[2])];
-            let t = [circles[0].tangent(theta[0]), circles[1].tangent(theta[1]), circles[2].tangent(theta[2])];
+            let t = [0, 1, 2].map(|j| (circles[j].e2 * sc[j].1 - circles[j].e1 * sc[j].0) * circles[j].radius);
             let mut jac = Matrix3::zeros();
             for m in 0..3 {
                 let n = (m + 1) % 3;
@@ -150,25 +146,26 @@ impl ModuleGeometry {
             let f_norm = norm(&f);
             loop {
                 let trial = [theta[0] - alpha * step[0], theta[1] - alpha * step[1], theta[2] - alpha * step[2]];
-                let f_trial = residual(&trial);
+                let (sc_trial, q_trial, f_trial) = at(&trial);
                 if norm(&f_trial) < f_norm || alpha < 1e-6 {
                     theta = trial;
-                    f = f_trial;
+                    (sc, q, f) = (sc_trial, q_trial, f_trial);
                     break;
                 }
                 alpha *= 0.5;
             }
         }
-        let top_joints = [circles[0].point(theta[0]), circles[1].point(theta[1]), circles[2].point(theta[2])];
+        let top_joints = q;
         let pose = fit_pose(self.top_joints(), &top_joints);
         Ok(ModuleShape { diagonals: *diagonals, theta, pose, top_joints })
     }
 
     /// Derivatives of the top joints of `shape` with respect to the diagonal lengths:
     /// `out[j]` has the columns `d Q_j / d b_i`, by the implicit function theorem on the
-    /// closure equations of Eq. 2.7 (exact at a converged shape). `None` where the facet
-    /// angles are singular (the Jacobian of Eq. 2.7 cannot be inverted).
-    pub(crate) fn joint_jacobians(&self, shape: &ModuleShape) -> Option<[Matrix3<f64>; 3]> {
+    /// closure equations of Eq. 2.7 (exact at a converged shape), and `d theta_j / d b_i`.
+    /// `None` where the facet angles are singular (the Jacobian of Eq. 2.7 cannot be
+    /// inverted).
+    pub(crate) fn joint_jacobians(&self, shape: &ModuleShape) -> Option<([Matrix3<f64>; 3], Matrix3<f64>)> {
         let mut q = [Vector3::zeros(); 3];
         let mut t = [Vector3::zeros(); 3];
         // Partial derivative of Q_j with respect to its own diagonal at fixed theta.
@@ -212,7 +209,7 @@ impl ModuleGeometry {
                 out[j].set_column(i, &col);
             }
         }
-        Some(out)
+        Some((out, dtheta))
     }
 
     /// Tendon displacement of the central tendon, Eq. 2.9: `|d_ini| - |d|`, m.

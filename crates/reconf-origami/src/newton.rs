@@ -35,6 +35,10 @@ pub(crate) struct TubeRest {
     ends: [(usize, usize); 6],
     bottom_unit: [Vector3<f64>; 6],
     top_unit: [Vector3<f64>; 6],
+    /// `d theta / d b` at rest.
+    rest_dtheta: Matrix3<f64>,
+    /// Tube part of the Hessian at rest (scaled units).
+    rest_hess: Matrix3<f64>,
 }
 
 impl TubeRest {
@@ -51,7 +55,26 @@ impl TubeRest {
             bottom_unit[link] = was.normalize();
             top_unit[link] = (rt * was).normalize();
         }
-        TubeRest { ends, bottom_unit, top_unit }
+        let rest_dtheta = g.joint_jacobians(&g.rest_shape()).map_or_else(Matrix3::zeros, |(_, dt)| dt);
+        let mut tubes = TubeRest { ends, bottom_unit, top_unit, rest_dtheta, rest_hess: Matrix3::zeros() };
+        if g.tube_stiffness() > 0.0 {
+            // Central differences of the exact gradient (the SVJ terms left out, k = 0).
+            let rest_shape = g.rest_shape();
+            let h = 1e-6;
+            for i in 0..3 {
+                let (mut xp, mut xm) = ([1.0; 3], [1.0; 3]);
+                xp[i] += h;
+                xm[i] -= h;
+                if let (Some(ep), Some(em)) =
+                    (evaluate(g, &tubes, &[0.0; 3], &xp, &rest_shape), evaluate(g, &tubes, &[0.0; 3], &xm, &rest_shape))
+                {
+                    for r in 0..3 {
+                        tubes.rest_hess[(r, i)] = (ep.grad[r] - em.grad[r]) / (2.0 * h);
+                    }
+                }
+            }
+        }
+        tubes
     }
 }
 
@@ -62,6 +85,25 @@ pub(crate) struct ModuleEval {
     pub energy: f64,
     /// `dE / dx`, J.
     pub grad: [f64; 3],
+    /// `d theta / d b` (zero without tube stiffness): the predictor of the next kinematic
+    /// solve.
+    pub dtheta: Matrix3<f64>,
+}
+
+impl ModuleEval {
+    /// A branch guess for diagonals `b` near this shape: the facet angles moved along their
+    /// tangent (a first-order predictor), kept only for short moves.
+    fn predict(&self, b: &[f64; 3], longest: f64) -> ModuleShape {
+        let mut guess = self.shape;
+        let db = Vector3::new(b[0] - guess.diagonals[0], b[1] - guess.diagonals[1], b[2] - guess.diagonals[2]);
+        let dt = self.dtheta * db;
+        if dt.amax() < longest {
+            for j in 0..3 {
+                guess.theta[j] += dt[j];
+            }
+        }
+        guess
+    }
 }
 
 /// Energy (Eq. 2.10) and its exact gradient with respect to the scaled diagonals, on the
@@ -76,6 +118,7 @@ pub(crate) fn evaluate(
     let b_ini = g.diagonal_rest_lengths();
     let b = [x[0] * b_ini[0], x[1] * b_ini[1], x[2] * b_ini[2]];
     let shape = g.try_shape(&b, guess).ok()?;
+    let mut dtheta = Matrix3::zeros();
     let mut energy = 0.0;
     let mut grad = [0.0; 3];
     for i in 0..3 {
@@ -85,7 +128,8 @@ pub(crate) fn evaluate(
     }
     let kt = g.tube_stiffness();
     if kt > 0.0 {
-        let dq = g.joint_jacobians(&shape)?;
+        let (dq, dt) = g.joint_jacobians(&shape)?;
+        dtheta = dt;
         let q = &shape.top_joints;
         // Angular velocity of the top plate's frame (built as in `fit_pose`) per diagonal.
         let e1 = q[1] - q[0];
@@ -138,7 +182,7 @@ pub(crate) fn evaluate(
             grad[i] += kt * b_ini[i] * tg[i];
         }
     }
-    Some(ModuleEval { shape, energy, grad })
+    Some(ModuleEval { shape, energy, grad, dtheta })
 }
 
 /// Why the fast path handed over to the SQP (kept for the tests and the report).
@@ -156,6 +200,9 @@ pub(crate) enum Reject {
     NotConverged,
 }
 
+/// One module's inverse Hessian block, tendon-row coefficients and gradient.
+type Block = (Matrix3<f64>, Vector3<f64>, Vector3<f64>);
+
 /// Relative forward-difference step of the tube Hessian.
 const FD_HESSIAN: f64 = 1e-7;
 const MAX_NEWTON: usize = 12;
@@ -169,6 +216,8 @@ pub(crate) struct NewtonWork {
     pub evals: Vec<ModuleEval>,
     /// Tube (and off-diagonal) part of each module's Hessian in scaled units.
     tube_hess: Vec<Matrix3<f64>>,
+    /// Per module: inverse Hessian block, tendon coefficients, gradient (one Newton step).
+    blocks: Vec<Option<Block>>,
     fresh: Vec<bool>,
     pub tensions: [f64; 3],
     pub kkt: f64,
@@ -188,6 +237,8 @@ pub(crate) struct Problem<'a> {
     pub rest_shapes: &'a [ModuleShape],
     /// Branch guesses (warm shapes or rest shapes).
     pub guesses: &'a [ModuleShape],
+    /// Whether `guesses` are warm shapes (else the rest shapes).
+    pub warm: bool,
     pub displacements: [f64; 3],
     pub kkt_tolerance: f64,
 }
@@ -197,8 +248,12 @@ impl NewtonWork {
         NewtonWork {
             x: vec![[1.0; 3]; n],
             free: vec![[false; 3]; n],
-            evals: rest_shapes.iter().map(|s| ModuleEval { shape: *s, energy: 0.0, grad: [0.0; 3] }).collect(),
+            evals: rest_shapes
+                .iter()
+                .map(|s| ModuleEval { shape: *s, energy: 0.0, grad: [0.0; 3], dtheta: Matrix3::zeros() })
+                .collect(),
             tube_hess: vec![Matrix3::zeros(); n],
+            blocks: vec![None; n],
             fresh: vec![false; n],
             tensions: [0.0; 3],
             kkt: f64::INFINITY,
@@ -213,10 +268,26 @@ impl NewtonWork {
         if all_rest {
             // The rest shape: no tube angles, so only the SVJ slopes -4k.
             let k = &p.stiff[m];
-            self.evals[m] =
-                ModuleEval { shape: p.rest_shapes[m], energy: 0.0, grad: [-4.0 * k[0], -4.0 * k[1], -4.0 * k[2]] };
+            self.evals[m] = ModuleEval {
+                shape: p.rest_shapes[m],
+                energy: 0.0,
+                grad: [-4.0 * k[0], -4.0 * k[1], -4.0 * k[2]],
+                dtheta: p.tubes[m].rest_dtheta,
+            };
         } else {
-            let guess = if self.fresh[m] { self.evals[m].shape } else { p.guesses[m] };
+            let b_ini = p.modules[m].diagonal_rest_lengths();
+            let b = [0, 1, 2].map(|i| self.x[m][i] * b_ini[i]);
+            let guess = if self.fresh[m] {
+                self.evals[m].predict(&b, 0.1)
+            } else if p.warm {
+                p.guesses[m]
+            } else {
+                // From rest along the branch's tangent (the kinematic solve damps its steps
+                // to the same 0.5 rad).
+                let rest =
+                    ModuleEval { shape: p.rest_shapes[m], energy: 0.0, grad: [0.0; 3], dtheta: p.tubes[m].rest_dtheta };
+                rest.predict(&b, 0.5)
+            };
             self.evals[m] =
                 evaluate(&p.modules[m], &p.tubes[m], &p.stiff[m], &self.x[m], &guess).ok_or(Reject::Kinematics)?;
         }
@@ -329,15 +400,21 @@ impl NewtonWork {
                 if p.modules[m].tube_stiffness() == 0.0 {
                     continue;
                 }
+                let at_rest = self.x[m].iter().all(|x| *x == 1.0);
                 for i in 0..3 {
                     if !loose(self.free[m][i], i) {
+                        continue;
+                    }
+                    if at_rest {
+                        self.tube_hess[m].set_column(i, &p.tubes[m].rest_hess.column(i));
                         continue;
                     }
                     let mut xp = self.x[m];
                     let h = FD_HESSIAN;
                     xp[i] -= h;
-                    let e = evaluate(&p.modules[m], &p.tubes[m], &p.stiff[m], &xp, &self.evals[m].shape)
-                        .ok_or(Reject::Kinematics)?;
+                    let b_ini = p.modules[m].diagonal_rest_lengths();
+                    let guess = self.evals[m].predict(&[0, 1, 2].map(|r| xp[r] * b_ini[r]), 0.1);
+                    let e = evaluate(&p.modules[m], &p.tubes[m], &p.stiff[m], &xp, &guess).ok_or(Reject::Kinematics)?;
                     for r in 0..3 {
                         let svj_r = if r == i { 2.0 * p.stiff[m][i] * acos_squared(self.x[m][i]).2 } else { 0.0 };
                         let col = (self.evals[m].grad[r] - e.grad[r]) / h - svj_r;
@@ -439,7 +516,8 @@ impl NewtonWork {
         let mut rhs = Vector3::new(-resid[0], -resid[1], -resid[2]);
         // First pass: S = sum D H^-1 D, rhs = -r - sum D H^-1 g.
         for m in 0..n {
-            let Some((hinv, d, g)) = self.block(p, m, active)? else { continue };
+            self.blocks[m] = self.block(p, m, active)?;
+            let Some((hinv, d, g)) = self.blocks[m] else { continue };
             let hg = hinv * g;
             let dhd = Matrix3::from_diagonal(&d) * hinv * Matrix3::from_diagonal(&d);
             schur += dhd;
@@ -457,7 +535,7 @@ impl NewtonWork {
         }
         let lambda = schur.try_inverse().ok_or(Reject::Indefinite)? * rhs;
         for m in 0..n {
-            let Some((hinv, d, g)) = self.block(p, m, active)? else { continue };
+            let Some((hinv, d, g)) = self.blocks[m] else { continue };
             let step = -(hinv * (g + d.component_mul(&lambda)));
             for i in 0..3 {
                 if self.free[m][i] {
@@ -470,13 +548,7 @@ impl NewtonWork {
 
     /// Module `m`'s Hessian block inverse over its moving diagonals (identity elsewhere),
     /// tendon-row coefficients `D` and gradient; `None` when nothing moves in the module.
-    #[allow(clippy::type_complexity)]
-    fn block(
-        &self,
-        p: &Problem<'_>,
-        m: usize,
-        active: &[bool; 3],
-    ) -> Result<Option<(Matrix3<f64>, Vector3<f64>, Vector3<f64>)>, Reject> {
+    fn block(&self, p: &Problem<'_>, m: usize, active: &[bool; 3]) -> Result<Option<Block>, Reject> {
         let free = self.free[m];
         if !free.iter().any(|f| *f) {
             return Ok(None);

@@ -273,6 +273,7 @@ impl ThreeTendonSolver {
             lower: &self.lower,
             rest_shapes: &self.rest_shapes,
             guesses: &self.guesses,
+            warm: warm_ok,
             displacements: *displacements,
             kkt_tolerance: self.settings.kkt_tolerance,
         };

@@ -4,7 +4,7 @@
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use reconf_origami::geometry::MM;
 use reconf_origami::three::ThreeTendonSolution;
@@ -12,11 +12,18 @@ use reconf_origami::{Chirality, Method, ModuleGeometry, ModuleGeometrySpec, Solv
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations of this thread only (the test harness's own threads allocate too).
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
         // SAFETY: forwards the caller's contract to the system allocator.
         unsafe { System.alloc(layout) }
     }
@@ -29,13 +36,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// One test (the counter is global, so the two paths must not run in parallel).
 #[test]
-fn rl_steps_do_not_allocate() {
-    separable_steps_do_not_allocate();
-    newton_steps_do_not_allocate();
-}
-
 fn separable_steps_do_not_allocate() {
     let modules: Vec<ModuleGeometry> = (0..5)
         .map(|m| {
@@ -50,12 +51,12 @@ fn separable_steps_do_not_allocate() {
     let mut out = ThreeTendonSolution::empty();
     solver.solve_into(&s, [1.0 * MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
     let reference = solver.solve(&s, [6.0 * MM, 2.0 * MM, 0.5 * MM], None, Method::Separable).expect("reference");
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     for k in 0..100 {
         let f = k as f64 / 100.0;
         solver.solve_into(&s, [6.0 * MM * f, 2.0 * MM * f, 0.5 * MM], true, Method::Auto, &mut out).expect("step");
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = allocations();
     assert_eq!(after, before, "allocations in the RL step");
     solver.solve_into(&s, [6.0 * MM, 2.0 * MM, 0.5 * MM], true, Method::Auto, &mut out).expect("last");
     for (a, b) in out.diagonals.iter().zip(&reference.diagonals) {
@@ -64,6 +65,7 @@ fn separable_steps_do_not_allocate() {
     assert_eq!(out.slack, reference.slack);
 }
 
+#[test]
 fn newton_steps_do_not_allocate() {
     let modules: Vec<ModuleGeometry> = (0..5)
         .map(|m| {
@@ -75,12 +77,12 @@ fn newton_steps_do_not_allocate() {
     let s: Vec<f64> = (0..15).map(|i| 1e-3 * (0.4 + 0.13 * i as f64)).collect();
     let mut out = ThreeTendonSolution::empty();
     solver.solve_into(&s, [1.0 * MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     for k in 0..100 {
         let f = k as f64 / 100.0;
         solver.solve_into(&s, [9.0 * MM * f, 4.0 * MM * f, 0.5 * MM], true, Method::Auto, &mut out).expect("step");
         assert_eq!(out.convergence.path, SolvePath::Newton, "step {k}");
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = allocations();
     assert_eq!(after, before, "allocations in the RL step");
 }
