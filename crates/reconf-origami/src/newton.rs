@@ -15,12 +15,17 @@
 //! diagonals by a Schur complement on the (at most three) active tendon rows: each module's
 //! 3x3 block is inverted, the tendon rows couple them through one 3x3 system.
 //!
+//! Active set: diagonals at their rest length (`x = 1`, straight) or at their lower bound
+//! (the facet folded shut) are fixed; the others move. A fixed diagonal whose bound
+//! multiplier comes out negative is freed, a moving one that reaches a bound is fixed, and the
+//! Newton iterations restart on the new set.
+//!
 //! The result is only used when it is certified: the scaled KKT residual (stationarity with
-//! least-squares tensions, plus the sign of every bound multiplier, as in the SQP) is below
-//! the SQP's tolerance, every moving diagonal lies strictly inside its bounds, every taut
-//! tendon has a non-negative tension, the Hessian blocks are positive definite and the plates
-//! stay clear. Anything else (a lower bound reached, a failed kinematic solve, too many
-//! active-set changes) hands the problem to the clarabel SQP.
+//! least-squares tensions, the sign of every bound multiplier and the complementarity of
+//! the tendon rows, as in the SQP) is below the SQP's tolerance, every taut tendon meets its
+//! row with equality and has a non-negative tension, the Hessian blocks are positive
+//! definite and the plates stay clear. Anything else (a failed kinematic solve, too many
+//! active-set changes or iterations) hands the problem to the clarabel SQP.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -192,8 +197,6 @@ pub(crate) enum Reject {
     Kinematics,
     /// A Hessian block is not positive definite.
     Indefinite,
-    /// A moving diagonal reached its lower bound.
-    LowerBound,
     /// A taut tendon came out with a negative tension.
     NegativeTension,
     /// No certified point within the iteration limits.
@@ -327,14 +330,16 @@ impl NewtonWork {
                 let g = self.evals[m].grad[i];
                 g_scale = g_scale.max(g.abs() / f_scale);
                 let r = (g + self.tensions[i] * b_ini[i]) / f_scale;
+                // A straight diagonal that would shorten, or a folded one (at its lower
+                // bound) that would lengthen: a negative bound multiplier.
+                let wrong = if self.x[m][i] >= 1.0 { r } else { -r };
                 if self.free[m][i] {
                     stat = stat.max(r.abs());
                     moving = moving.max(r.abs());
-                } else if r > 0.0 {
-                    // A straight diagonal that would shorten: negative bound multiplier.
-                    stat = stat.max(r);
-                    if worst.is_none_or(|(_, _, w)| r > w) {
-                        worst = Some((m, i, r));
+                } else if wrong > 0.0 {
+                    stat = stat.max(wrong);
+                    if worst.is_none_or(|(_, _, w)| wrong > w) {
+                        worst = Some((m, i, wrong));
                     }
                 }
             }
@@ -374,8 +379,10 @@ impl NewtonWork {
         for m in 0..n {
             for i in 0..3 {
                 self.free[m][i] = self.x[m][i] < 1.0;
-                if self.free[m][i] && self.x[m][i] <= p.lower[m][i] {
-                    return Err(Reject::LowerBound);
+                if self.free[m][i] && self.x[m][i] <= p.lower[m][i] * (1.0 + 1e-12) {
+                    // Folded as far as the facet allows: fixed at the lower bound.
+                    self.x[m][i] = p.lower[m][i];
+                    self.free[m][i] = false;
                 }
             }
             self.fresh[m] = false;
@@ -456,7 +463,9 @@ impl NewtonWork {
                             self.free[m][i] = false;
                             bound_hit = true;
                         } else if self.x[m][i] <= p.lower[m][i] {
-                            return Err(Reject::LowerBound);
+                            self.x[m][i] = p.lower[m][i];
+                            self.free[m][i] = false;
+                            bound_hit = true;
                         }
                         changed = true;
                     }

@@ -317,3 +317,29 @@ proptest! {
         }
     }
 }
+
+/// A facet folded shut (a diagonal at its lower bound): the fast path either certifies its
+/// own solution or hands the problem to the clarabel SQP (today the folded facet's kinematics
+/// is too close to singular for it), and says so; either way the result is the SQP's.
+#[test]
+fn fast_path_at_a_folded_facet_agrees_with_the_sqp() {
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 5e-5)).expect("solver");
+    let s = vec![0.2 * K, K, K, 20.0 * K, K, K];
+    let reach = solver.reach();
+    let d = [0.55 * reach[0], 2.0 * MM, 0.0];
+    let fast = solver.solve(&s, d, None, Method::Auto).expect("auto");
+    match fast.convergence.path {
+        SolvePath::Newton => assert_eq!(fast.method, Method::Newton),
+        SolvePath::SqpAfterNewton => assert_eq!(fast.method, Method::Sqp),
+        other => panic!("unexpected path {other:?}"),
+    }
+    assert!(fast.convergence.kkt_residual < 1e-7);
+    let sqp = solver.solve(&s, d, None, Method::Sqp).expect("sqp");
+    assert_eq!(sqp.convergence.path, SolvePath::Sqp);
+    let rest = solver.modules()[0].diagonal_rest_lengths()[0];
+    assert!(fast.diagonals[0] < 0.05 * rest, "the soft diagonal folds: {:?}", fast.diagonals);
+    for (a, b) in fast.diagonals.iter().zip(&sqp.diagonals) {
+        assert!((a - b).abs() < 1e-6 * rest, "{a} vs {b}");
+    }
+    assert!((fast.energy - sqp.energy).abs() <= 1e-7 * sqp.energy);
+}
