@@ -34,6 +34,9 @@ pub fn svj_energy(geometry: &ModuleGeometry, stiffness: &[f64; 3], diagonals: &[
 
 /// Tube energy `k_t / 2 * sum sigma_j^2` (J).
 pub fn tube_energy(geometry: &ModuleGeometry, shape: &ModuleShape) -> f64 {
+    if geometry.tube_stiffness() == 0.0 {
+        return 0.0;
+    }
     0.5 * geometry.tube_stiffness() * geometry.tube_rotations(shape).iter().map(|r| r.norm_squared()).sum::<f64>()
 }
 
