@@ -452,16 +452,7 @@ impl ThreeTendonSolver {
             }
             // -g'(x) decreases in x: safeguarded Newton on [x_min, 1].
             let (mut lo, mut hi) = (x_min, 1.0);
-            // Start at the previous root, or where the diagonal starts to move at the
-            // small-angle estimate: 2 a / sin(a) ~ 2 + a^2 / 3 with x = cos(a).
-            let fresh = (6.0 * (0.5 * target - 1.0)).sqrt().cos();
-            let mut x = if *x_prev > x_min && *x_prev < 1.0 {
-                *x_prev
-            } else if fresh > lo && fresh < hi {
-                fresh
-            } else {
-                0.5 * (lo + hi)
-            };
+            let mut x = if *x_prev > x_min && *x_prev < 1.0 { *x_prev } else { 0.5 * (lo + hi) };
             let mut d2 = acos_squared(x).2;
             for _ in 0..100 {
                 let (_, d1, dd) = acos_squared(x);
