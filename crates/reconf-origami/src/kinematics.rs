@@ -28,6 +28,9 @@ pub struct ModuleShape {
     pub top_joints: [Vector3<f64>; 3],
 }
 
+/// A solved shape with its three circles and the sines and cosines of its facet angles.
+type Solved = (ModuleShape, [Circle; 3], [(f64, f64); 3]);
+
 /// The circle on which top joint `j` moves for a given diagonal length.
 #[derive(Debug, Clone, Copy)]
 struct Circle {
@@ -35,6 +38,10 @@ struct Circle {
     radius: f64,
     e1: Vector3<f64>,
     e2: Vector3<f64>,
+    /// Unit axis `P_j -> P_k`, its length, and the distance of the centre from `P_j` on it.
+    u: Vector3<f64>,
+    l: f64,
+    along: f64,
 }
 
 impl Circle {
@@ -61,7 +68,7 @@ impl ModuleGeometry {
         let z = Vector3::z();
         let e1 = (z - u * z.dot(&u)).try_normalize(1e-12)?;
         let e2 = u.cross(&e1);
-        Some(Circle { centre: pa + u * along, radius: h2.sqrt(), e1, e2 })
+        Some(Circle { centre: pa + u * along, radius: h2.sqrt(), e1, e2, u, l, along })
     }
 
     /// Smallest and largest diagonal length for which the facet of diagonal `i` closes
@@ -90,6 +97,23 @@ impl ModuleGeometry {
     /// Forward kinematics (Eqs. 2.3-2.8): the shape with diagonal lengths `diagonals` on the
     /// branch nearest to `guess` (a previous shape; use [`Self::rest_shape`] to start).
     pub fn try_shape(&self, diagonals: &[f64; 3], guess: &ModuleShape) -> Result<ModuleShape> {
+        self.solve_shape(diagonals, guess).map(|(shape, _, _)| shape)
+    }
+
+    /// [`Self::try_shape`] and [`Self::joint_jacobians`] in one pass (the circles and the
+    /// final sines and cosines are shared): `None` where either fails.
+    pub(crate) fn try_shape_jacobians(
+        &self,
+        diagonals: &[f64; 3],
+        guess: &ModuleShape,
+    ) -> Option<(ModuleShape, [Matrix3<f64>; 3], Matrix3<f64>)> {
+        let (shape, circles, sc) = self.solve_shape(diagonals, guess).ok()?;
+        let (dq, dtheta) = self.jacobians_on(&shape, &circles, &sc)?;
+        Some((shape, dq, dtheta))
+    }
+
+    /// The shape, its three circles and the sines and cosines of its facet angles.
+    fn solve_shape(&self, diagonals: &[f64; 3], guess: &ModuleShape) -> Result<Solved> {
         let fail = |residual: f64, iterations: usize| OrigamiError::NoPose {
             diagonals_mm: diagonals.map(|b| b * 1e3),
             residual,
@@ -157,7 +181,7 @@ impl ModuleGeometry {
         }
         let top_joints = q;
         let pose = fit_pose(self.top_joints(), &top_joints);
-        Ok(ModuleShape { diagonals: *diagonals, theta, pose, top_joints })
+        Ok((ModuleShape { diagonals: *diagonals, theta, pose, top_joints }, circles, sc))
     }
 
     /// Derivatives of the top joints of `shape` with respect to the diagonal lengths:
@@ -166,22 +190,33 @@ impl ModuleGeometry {
     /// `None` where the facet angles are singular (the Jacobian of Eq. 2.7 cannot be
     /// inverted).
     pub(crate) fn joint_jacobians(&self, shape: &ModuleShape) -> Option<([Matrix3<f64>; 3], Matrix3<f64>)> {
+        let mut circles = [None; 3];
+        for (j, c) in circles.iter_mut().enumerate() {
+            *c = self.circle(j, shape.diagonals[self.diagonal_of_top(j)]);
+        }
+        let [Some(c0), Some(c1), Some(c2)] = circles else {
+            return None;
+        };
+        self.jacobians_on(shape, &[c0, c1, c2], &shape.theta.map(f64::sin_cos))
+    }
+
+    /// [`Self::joint_jacobians`] from the shape's circles and the sines and cosines of its
+    /// facet angles.
+    fn jacobians_on(
+        &self,
+        shape: &ModuleShape,
+        circles: &[Circle; 3],
+        sc: &[(f64, f64); 3],
+    ) -> Option<([Matrix3<f64>; 3], Matrix3<f64>)> {
         let mut q = [Vector3::zeros(); 3];
         let mut t = [Vector3::zeros(); 3];
         // Partial derivative of Q_j with respect to its own diagonal at fixed theta.
         let mut qb = [Vector3::zeros(); 3];
         for j in 0..3 {
-            let d = self.diagonal_of_top(j);
-            let b = shape.diagonals[d];
-            let c = self.circle(j, b)?;
-            let a = self.vertical_lengths()[j];
-            let pa = self.bottom_joints()[j];
-            let pk = self.bottom_joints()[self.diagonal_bottom_of_top(j)];
-            let axis = pk - pa;
-            let l = axis.norm();
-            let u = axis / l;
-            let along = (a * a + l * l - b * b) / (2.0 * l);
-            let (s, co) = shape.theta[j].sin_cos();
+            let b = shape.diagonals[self.diagonal_of_top(j)];
+            let c = circles[j];
+            let (u, l, along) = (c.u, c.l, c.along);
+            let (s, co) = sc[j];
             let radial = c.e1 * co + c.e2 * s;
             q[j] = c.centre + radial * c.radius;
             t[j] = (c.e2 * co - c.e1 * s) * c.radius;

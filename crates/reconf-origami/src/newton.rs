@@ -93,6 +93,8 @@ pub(crate) struct ModuleEval {
     /// `d theta / d b` (zero without tube stiffness): the predictor of the next kinematic
     /// solve.
     pub dtheta: Matrix3<f64>,
+    /// `d^2 acos(x_i)^2 / dx_i^2` at this point (the SVJ curvature before its stiffness).
+    pub svj_d2: [f64; 3],
 }
 
 impl ModuleEval {
@@ -122,19 +124,22 @@ pub(crate) fn evaluate(
 ) -> Option<ModuleEval> {
     let b_ini = g.diagonal_rest_lengths();
     let b = [x[0] * b_ini[0], x[1] * b_ini[1], x[2] * b_ini[2]];
-    let shape = g.try_shape(&b, guess).ok()?;
-    let mut dtheta = Matrix3::zeros();
+    let kt = g.tube_stiffness();
+    let (shape, dq, dtheta) = if kt > 0.0 {
+        g.try_shape_jacobians(&b, guess)?
+    } else {
+        (g.try_shape(&b, guess).ok()?, [Matrix3::zeros(); 3], Matrix3::zeros())
+    };
     let mut energy = 0.0;
     let mut grad = [0.0; 3];
+    let mut svj_d2 = [0.0; 3];
     for i in 0..3 {
-        let (v, d1, _) = acos_squared(x[i]);
+        let (v, d1, d2) = acos_squared(x[i]);
         energy += 2.0 * k[i] * v;
         grad[i] = 2.0 * k[i] * d1;
+        svj_d2[i] = d2;
     }
-    let kt = g.tube_stiffness();
     if kt > 0.0 {
-        let (dq, dt) = g.joint_jacobians(&shape)?;
-        dtheta = dt;
         let q = &shape.top_joints;
         // Angular velocity of the top plate's frame (built as in `fit_pose`) per diagonal.
         let e1 = q[1] - q[0];
@@ -187,7 +192,7 @@ pub(crate) fn evaluate(
             grad[i] += kt * b_ini[i] * tg[i];
         }
     }
-    Some(ModuleEval { shape, energy, grad, dtheta })
+    Some(ModuleEval { shape, energy, grad, dtheta, svj_d2 })
 }
 
 /// Why the fast path handed over to the SQP (kept for the tests and the report).
@@ -253,7 +258,13 @@ impl NewtonWork {
             free: vec![[false; 3]; n],
             evals: rest_shapes
                 .iter()
-                .map(|s| ModuleEval { shape: *s, energy: 0.0, grad: [0.0; 3], dtheta: Matrix3::zeros() })
+                .map(|s| ModuleEval {
+                    shape: *s,
+                    energy: 0.0,
+                    grad: [0.0; 3],
+                    dtheta: Matrix3::zeros(),
+                    svj_d2: [0.0; 3],
+                })
                 .collect(),
             tube_hess: vec![Matrix3::zeros(); n],
             blocks: vec![None; n],
@@ -276,6 +287,7 @@ impl NewtonWork {
                 energy: 0.0,
                 grad: [-4.0 * k[0], -4.0 * k[1], -4.0 * k[2]],
                 dtheta: p.tubes[m].rest_dtheta,
+                svj_d2: [acos_squared(1.0).2; 3],
             };
         } else {
             let b_ini = p.modules[m].diagonal_rest_lengths();
@@ -287,8 +299,13 @@ impl NewtonWork {
             } else {
                 // From rest along the branch's tangent (the kinematic solve damps its steps
                 // to the same 0.5 rad).
-                let rest =
-                    ModuleEval { shape: p.rest_shapes[m], energy: 0.0, grad: [0.0; 3], dtheta: p.tubes[m].rest_dtheta };
+                let rest = ModuleEval {
+                    shape: p.rest_shapes[m],
+                    energy: 0.0,
+                    grad: [0.0; 3],
+                    dtheta: p.tubes[m].rest_dtheta,
+                    svj_d2: [0.0; 3],
+                };
                 rest.predict(&b, 0.5)
             };
             self.evals[m] =
@@ -423,7 +440,7 @@ impl NewtonWork {
                     let guess = self.evals[m].predict(&[0, 1, 2].map(|r| xp[r] * b_ini[r]), 0.1);
                     let e = evaluate(&p.modules[m], &p.tubes[m], &p.stiff[m], &xp, &guess).ok_or(Reject::Kinematics)?;
                     for r in 0..3 {
-                        let svj_r = if r == i { 2.0 * p.stiff[m][i] * acos_squared(self.x[m][i]).2 } else { 0.0 };
+                        let svj_r = if r == i { 2.0 * p.stiff[m][i] * self.evals[m].svj_d2[i] } else { 0.0 };
                         let col = (self.evals[m].grad[r] - e.grad[r]) / h - svj_r;
                         self.tube_hess[m][(r, i)] = col;
                     }
@@ -568,7 +585,7 @@ impl NewtonWork {
         let mut g = Vector3::zeros();
         for i in 0..3 {
             if free[i] {
-                h[(i, i)] += 2.0 * p.stiff[m][i] * acos_squared(self.x[m][i]).2;
+                h[(i, i)] += 2.0 * p.stiff[m][i] * self.evals[m].svj_d2[i];
                 g[i] = self.evals[m].grad[i];
                 if active[i] {
                     d[i] = b_ini[i];

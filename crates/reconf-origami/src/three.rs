@@ -90,6 +90,9 @@ pub struct ThreeTendonSolver {
     sqp: ChainSqp,
     settings: SolverSettings,
     lower: Vec<[f64; 3]>,
+    /// `-g'(x)` at each lower bound (with `g = acos^2`): the tension scale at which a
+    /// diagonal folds shut in the separable problem.
+    lower_slope: Vec<[f64; 3]>,
     scratch: Vec<f64>,
     stiff: Vec<[f64; 3]>,
     diag: Vec<[f64; 3]>,
@@ -111,7 +114,9 @@ impl ThreeTendonSolver {
         let free = vec![[true; 3]; modules.len()];
         let sqp = ChainSqp::new(&modules, &free, false, true);
         let sqp_free = ChainSqp::new(&modules, &free, false, false);
-        let lower = (0..modules.len()).map(|m| [0, 1, 2].map(|i| sqp.lower_bound(m, i).unwrap_or(0.0))).collect();
+        let lower: Vec<[f64; 3]> =
+            (0..modules.len()).map(|m| [0, 1, 2].map(|i| sqp.lower_bound(m, i).unwrap_or(0.0))).collect();
+        let lower_slope = lower.iter().map(|l| l.map(|x| -acos_squared(x).1)).collect();
         let n = modules.len();
         // The tendon rows are linear and the bounds keep the kinematics closed, so no trust
         // region beyond the bounds is needed (a large cold-start pull stays feasible).
@@ -127,6 +132,7 @@ impl ThreeTendonSolver {
             sqp,
             settings,
             lower,
+            lower_slope,
             scratch: vec![0.0; n],
             stiff: vec![[0.0; 3]; n],
             diag: vec![[0.0; 3]; n],
@@ -432,6 +438,7 @@ impl ThreeTendonSolver {
         // inner Newton iterations start from the previous outer iterate.
         let modules = &self.modules;
         let lower = &self.lower;
+        let lower_slope = &self.lower_slope;
         let scratch = &mut self.scratch;
         for m in 0..n {
             scratch[m] = 1.0;
@@ -446,14 +453,15 @@ impl ThreeTendonSolver {
                 *x_prev = 1.0;
                 return (b_ini, 0.0);
             }
-            if -acos_squared(x_min).1 <= target {
+            if lower_slope[m][side] <= target {
                 *x_prev = x_min;
                 return (x_min * b_ini, 0.0);
             }
             // -g'(x) decreases in x: safeguarded Newton on [x_min, 1].
             let (mut lo, mut hi) = (x_min, 1.0);
             let mut x = if *x_prev > x_min && *x_prev < 1.0 { *x_prev } else { 0.5 * (lo + hi) };
-            let mut d2 = acos_squared(x).2;
+            // (Every exit below passes through the first statement of the loop.)
+            let mut d2 = f64::NAN;
             for _ in 0..100 {
                 let (_, d1, dd) = acos_squared(x);
                 d2 = dd;
