@@ -7,15 +7,8 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reconf-cli")).args(args).output().expect("run reconf-cli")
-}
-
-fn json(args: &[&str]) -> Value {
-    let out = cli(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).expect("one JSON document")
-}
+mod common;
+use common::{cli, json};
 
 fn stdout(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()

@@ -2,19 +2,11 @@
 //! scripts rely on, batch mode, exit codes.
 
 use std::io::Write as _;
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reconf-cli")).args(args).output().expect("run reconf-cli")
-}
-
-fn json(args: &[&str]) -> Value {
-    let out = cli(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).expect("one JSON document")
-}
+mod common;
+use common::{cli, json};
 
 fn floats(v: &Value) -> Vec<f64> {
     v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
