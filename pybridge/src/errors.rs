@@ -1,25 +1,128 @@
 //! One place that maps every Rust error to a Python exception under `reconf.ReconfError`.
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple};
 use reconf_bistable::BistableError;
 
-pyo3::create_exception!(_native, ReconfError, pyo3::exceptions::PyException, "Base class of every reconf error.");
-pyo3::create_exception!(_native, InvalidParameterError, PyValueError, "A parameter is NaN, out of range or malformed.");
-pyo3::create_exception!(
-    _native,
-    InfeasibleError,
-    PyValueError,
-    "No tuning realises the target; `args[1]` is the nearest feasible one (dict) or None."
-);
-pyo3::create_exception!(_native, ConvergenceError, PyRuntimeError, "An iterative solver stopped before its tolerance.");
+// The classes are made at import with Python's `type()`, because bad arguments must be both
+// `ReconfError`s and `ValueError`s, and pyo3's `create_exception!` takes a single base.
+static RECONF: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static INVALID: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static INFEASIBLE: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static CONVERGENCE: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
+/// Builds an instance of `class` with `(message,)` or `(message, detail)` as its args.
+fn raise(class: &PyOnceLock<Py<PyAny>>, message: String, detail: Option<Option<Py<PyAny>>>) -> PyErr {
+    Python::attach(|py| {
+        let Some(cls) = class.get(py) else {
+            return PyRuntimeError::new_err("reconf's exception classes are not registered");
+        };
+        let instance = match detail {
+            Some(detail) => cls.bind(py).call1((message, detail)),
+            None => cls.bind(py).call1((message,)),
+        };
+        match instance {
+            Ok(instance) => PyErr::from_value(instance),
+            Err(e) => e,
+        }
+    })
+}
+
+fn make_class<'py>(
+    type_: &Bound<'py, PyAny>,
+    name: &str,
+    bases: Vec<Bound<'py, PyAny>>,
+    doc: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = type_.py();
+    let namespace = PyDict::new(py);
+    namespace.set_item("__doc__", doc)?;
+    namespace.set_item("__module__", "reconf")?;
+    type_.call1((name, PyTuple::new(py, bases)?, namespace))
+}
+
+/// A parameter is NaN, out of range or malformed (`ReconfError`, `ValueError`).
+#[derive(Debug)]
+pub struct InvalidParameterError;
+
+impl InvalidParameterError {
+    pub fn new_err(message: impl Into<String>) -> PyErr {
+        raise(&INVALID, message.into(), None)
+    }
+}
+
+/// No input realises the target; `args[1]` is the nearest feasible one or None
+/// (`ReconfError`, `ValueError`).
+#[derive(Debug)]
+pub struct InfeasibleError;
+
+impl InfeasibleError {
+    pub fn new_err(message: String, nearest: Option<Py<PyAny>>) -> PyErr {
+        raise(&INFEASIBLE, message, Some(nearest))
+    }
+}
+
+/// An iterative solver stopped before its tolerance (`ReconfError`, `RuntimeError`).
+#[derive(Debug)]
+pub struct ConvergenceError;
+
+impl ConvergenceError {
+    pub fn new_err(message: impl Into<String>) -> PyErr {
+        raise(&CONVERGENCE, message.into(), None)
+    }
+}
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
-    m.add("ReconfError", py.get_type::<ReconfError>())?;
-    m.add("InvalidParameterError", py.get_type::<InvalidParameterError>())?;
-    m.add("InfeasibleError", py.get_type::<InfeasibleError>())?;
-    m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
+    let type_ = py.import("builtins")?.getattr("type")?;
+    let base = make_class(
+        &type_,
+        "ReconfError",
+        vec![py.get_type::<PyException>().into_any()],
+        "Base class of every reconf error.",
+    )?;
+    let value_error = py.get_type::<PyValueError>().into_any();
+    let runtime_error = py.get_type::<PyRuntimeError>().into_any();
+    let classes = [
+        ("ReconfError", &RECONF, base.clone()),
+        (
+            "InvalidParameterError",
+            &INVALID,
+            make_class(
+                &type_,
+                "InvalidParameterError",
+                vec![base.clone(), value_error.clone()],
+                "A parameter is NaN, out of range or malformed.",
+            )?,
+        ),
+        (
+            "InfeasibleError",
+            &INFEASIBLE,
+            make_class(
+                &type_,
+                "InfeasibleError",
+                vec![base.clone(), value_error],
+                "No input realises the target; `args[1]` is the nearest feasible one (dict) or None.",
+            )?,
+        ),
+        (
+            "ConvergenceError",
+            &CONVERGENCE,
+            make_class(
+                &type_,
+                "ConvergenceError",
+                vec![base, runtime_error],
+                "An iterative solver stopped before its tolerance.",
+            )?,
+        ),
+    ];
+    for (name, cell, class) in classes {
+        // a second import in the same interpreter keeps the first classes
+        let _ = cell.set(py, class.clone().unbind());
+        m.add(name, cell.get(py).map_or(class, |c| c.bind(py).clone()))?;
+    }
     Ok(())
 }
 
@@ -29,7 +132,7 @@ pub fn bistable(py: Python<'_>, err: BistableError) -> PyErr {
         BistableError::Infeasible { nearest, .. } => {
             let nearest = nearest.as_ref().map(|n| crate::bistable::nearest_dict(py, n)).transpose();
             match nearest {
-                Ok(n) => InfeasibleError::new_err((err.to_string(), n.map(pyo3::Bound::unbind))),
+                Ok(n) => InfeasibleError::new_err(err.to_string(), n.map(|d| d.into_any().unbind())),
                 Err(e) => e,
             }
         }
@@ -43,7 +146,7 @@ pub fn bistable(py: Python<'_>, err: BistableError) -> PyErr {
 pub fn origami(err: reconf_origami::OrigamiError) -> PyErr {
     use reconf_origami::OrigamiError as E;
     match &err {
-        E::BeyondReach { .. } => InfeasibleError::new_err((err.to_string(), Option::<()>::None)),
+        E::BeyondReach { .. } => InfeasibleError::new_err(err.to_string(), None),
         E::NotConverged { .. } | E::NoPose { .. } => ConvergenceError::new_err(err.to_string()),
         _ => InvalidParameterError::new_err(err.to_string()),
     }

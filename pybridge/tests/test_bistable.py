@@ -109,8 +109,16 @@ def test_phase_diagram_grid():
 
 
 def test_errors_share_one_base_class():
-    for exc in (reconf.InvalidParameterError, reconf.InfeasibleError, reconf.ConvergenceError):
-        assert issubclass(exc, Exception)
+    assert issubclass(reconf.InvalidParameterError, reconf.ReconfError)
+    assert issubclass(reconf.InvalidParameterError, ValueError)
+    assert issubclass(reconf.InfeasibleError, reconf.ReconfError)
+    assert issubclass(reconf.InfeasibleError, ValueError)
+    assert issubclass(reconf.ConvergenceError, reconf.ReconfError)
+    assert issubclass(reconf.ConvergenceError, RuntimeError)
+    with pytest.raises(reconf.ReconfError):
+        reconf.forward_el(0.0, 99.0)
+    with pytest.raises(reconf.ReconfError):
+        reconf.inverse_el_angles(10.0, 20.0)
 
 
 def test_feasible_region_curves():
