@@ -168,7 +168,7 @@ pub fn inverse_el_barriers<'py>(
     solutions_list(py, &sols)
 }
 
-/// Phase grid over the tuning box: `theta_in_deg` (n), `lc_mm` (m), `classes` (m x n str).
+/// Phase grid over the tuning box: `theta_in_deg` (n), `lc_mm` (m), `class_codes` (m x n, indices into `class_names`).
 #[pyfunction]
 #[pyo3(signature = (theta_in_steps=201, lc_steps=161, module=None))]
 pub fn phase_diagram<'py>(
