@@ -22,7 +22,7 @@ fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
         .collect()
 }
 
-/// Seeded stiffness vector in the thesis's range 0.4..2.5 (read as N·mm/rad).
+/// Seeded stiffness vector in the thesis's range 0.4..2.5 N·m/rad.
 fn stiffness(n: usize) -> Vec<f64> {
     let mut state: u64 = 0x2545_f491_4f6c_dd1d;
     (0..3 * n)
@@ -30,7 +30,7 @@ fn stiffness(n: usize) -> Vec<f64> {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
-            (0.4 + 2.1 * (state % 10_000) as f64 / 10_000.0) * 1e-3
+            0.4 + 2.1 * (state % 10_000) as f64 / 10_000.0
         })
         .collect()
 }
@@ -44,7 +44,7 @@ fn benches(c: &mut Criterion) {
     group.sample_size(20);
     group.bench_function("single_module_bend_sweep_to_final", |b| {
         b.iter(|| {
-            let mut s = CentralTendonSolver::try_new(vec![module.clone()], vec![SvjStates([true, false, true])], 1e-3)
+            let mut s = CentralTendonSolver::try_new(vec![module.clone()], vec![SvjStates([true, false, true])], 1.0)
                 .unwrap_or_else(|e| panic!("{e}"));
             black_box(s.sweep(THESIS_STEP, None).unwrap_or_else(|e| panic!("{e}")))
         })
@@ -68,7 +68,7 @@ fn benches(c: &mut Criterion) {
     let four = chain(4, 5e-5);
     group.bench_function("final_shapes_8x4_table_and_enumeration", |b| {
         b.iter(|| {
-            let table = FinalShapeTable::try_new(black_box(&four), 1e-3).unwrap_or_else(|e| panic!("{e}"));
+            let table = FinalShapeTable::try_new(black_box(&four), 1.0).unwrap_or_else(|e| panic!("{e}"));
             black_box(table.iter().map(|s| s.pose.translation.z).sum::<f64>())
         })
     });

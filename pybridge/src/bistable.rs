@@ -4,7 +4,6 @@
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use reconf_bistable::error::{NearestFeasible, Target};
 use reconf_bistable::units::{deg_to_rad, j_to_mj, m_to_mm, mj_to_j, mm_to_m, rad_to_deg};
 use reconf_bistable::{
     BistableModule, EnergyLandscape, Equilibria, ModuleSpec, Tuning, calibration, feasible, inverse, phase, series,
@@ -44,24 +43,6 @@ fn equilibria_dict<'py>(py: Python<'py>, eq: &Equilibria) -> PyResult<Bound<'py,
         points.append(pd)?;
     }
     d.set_item("stationary_points", points)?;
-    Ok(d)
-}
-
-pub fn nearest_dict<'py>(py: Python<'py>, n: &NearestFeasible) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("theta_in_deg", rad_to_deg(n.tuning.theta_in))?;
-    d.set_item("lc_mm", m_to_mm(n.tuning.l_c))?;
-    match n.target {
-        Target::RestingAngles { theta_l, theta_r } => {
-            d.set_item("theta_l_deg", rad_to_deg(theta_l))?;
-            d.set_item("theta_r_deg", rad_to_deg(theta_r))?;
-        }
-        Target::SingleAngle { theta, .. } => d.set_item("theta_deg", rad_to_deg(theta))?,
-        Target::Barriers { left, right } => {
-            d.set_item("barrier_left_mj", j_to_mj(left))?;
-            d.set_item("barrier_right_mj", j_to_mj(right))?;
-        }
-    }
     Ok(d)
 }
 

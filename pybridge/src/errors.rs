@@ -5,6 +5,8 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple};
 use reconf_bistable::BistableError;
+use reconf_bistable::error::{NearestFeasible, Target};
+use reconf_bistable::units::{j_to_mj, m_to_mm, rad_to_deg};
 
 // The classes are made at import with Python's `type()`, because bad arguments must be both
 // `ReconfError`s and `ValueError`s, and pyo3's `create_exception!` takes a single base.
@@ -130,7 +132,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 pub fn bistable(py: Python<'_>, err: BistableError) -> PyErr {
     match &err {
         BistableError::Infeasible { nearest, .. } => {
-            let nearest = nearest.as_ref().map(|n| crate::bistable::nearest_dict(py, n)).transpose();
+            let nearest = nearest.as_ref().map(|n| nearest_dict(py, n)).transpose();
             match nearest {
                 Ok(n) => InfeasibleError::new_err(err.to_string(), n.map(|d| d.into_any().unbind())),
                 Err(e) => e,
@@ -150,4 +152,22 @@ pub fn origami(err: reconf_origami::OrigamiError) -> PyErr {
         E::NotConverged { .. } | E::NoPose { .. } => ConvergenceError::new_err(err.to_string()),
         _ => InvalidParameterError::new_err(err.to_string()),
     }
+}
+
+fn nearest_dict<'py>(py: Python<'py>, n: &NearestFeasible) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("theta_in_deg", rad_to_deg(n.tuning.theta_in))?;
+    d.set_item("lc_mm", m_to_mm(n.tuning.l_c))?;
+    match n.target {
+        Target::RestingAngles { theta_l, theta_r } => {
+            d.set_item("theta_l_deg", rad_to_deg(theta_l))?;
+            d.set_item("theta_r_deg", rad_to_deg(theta_r))?;
+        }
+        Target::SingleAngle { theta, .. } => d.set_item("theta_deg", rad_to_deg(theta))?,
+        Target::Barriers { left, right } => {
+            d.set_item("barrier_left_mj", j_to_mj(left))?;
+            d.set_item("barrier_right_mj", j_to_mj(right))?;
+        }
+    }
+    Ok(d)
 }

@@ -1,5 +1,5 @@
 //! Thin wrappers over `reconf_origami`: millimetres and radians in and out (as Table 2.1),
-//! stiffness in N·mm/rad, numpy arrays for vectors and trajectories.
+//! stiffness in N·m/rad (as the thesis states it), numpy arrays for vectors and trajectories.
 
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -14,9 +14,6 @@ use reconf_origami::{
 };
 
 use crate::errors;
-
-/// N·mm/rad to N·m/rad.
-const NMM: f64 = 1e-3;
 
 fn chirality(text: &str) -> PyResult<Chirality> {
     match text.to_ascii_uppercase().as_str() {
@@ -138,6 +135,60 @@ pub fn origami_sweep<'py>(
     let top: Vec<Vec<f64>> = traj.points.iter().map(|p| p.modules[p.modules.len() - 1].euler_xyz.to_vec()).collect();
     d.set_item("top_euler_xyz_rad", PyArray2::from_vec2(py, &top)?)?;
     Ok(d)
+}
+
+/// One central-tendon solve (chapter 2): the minimum-energy shape for a pull of
+/// `tendon_mm`, or, where the pull would bring the plates into contact, close a facet or end
+/// the equilibrium branch first, the shape where the tendon stops (`blocked` says why,
+/// `tendon_mm_achieved` how far it got).
+#[pyfunction]
+#[pyo3(signature = (soft, tendon_mm, chirality=vec!["CCW".to_string()], stiffness=None, preset="table21", k_tube_nm_per_rad=None))]
+pub fn origami_solve_central<'py>(
+    py: Python<'py>,
+    soft: Vec<bool>,
+    tendon_mm: f64,
+    chirality: Vec<String>,
+    stiffness: Option<Vec<f64>>,
+    preset: &str,
+    k_tube_nm_per_rad: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let modules = stack(&chirality, preset, k_tube_nm_per_rad)?;
+    let n = modules.len();
+    if soft.len() != 3 * n {
+        return Err(errors::InvalidParameterError::new_err(format!(
+            "soft needs {} entries (3 per module), got {}",
+            3 * n,
+            soft.len()
+        )));
+    }
+    let states = soft.chunks(3).map(|c| SvjStates([c[0], c[1], c[2]])).collect();
+    let k: Vec<[f64; 3]> = match stiffness.as_deref() {
+        None => vec![[reconf_origami::central::DEFAULT_SOFT_STIFFNESS; 3]; n],
+        Some([one]) => vec![[*one; 3]; n],
+        Some(v) if v.len() == 3 * n => v.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        Some(v) => {
+            return Err(errors::InvalidParameterError::new_err(format!(
+                "stiffness needs 1 or {} entries (N·m/rad), got {}",
+                3 * n,
+                v.len()
+            )));
+        }
+    };
+    let sol = py
+        .detach(|| {
+            let mut s = CentralTendonSolver::try_with_stiffness(modules, states, k)?;
+            s.solve(tendon_mm * MM, None)
+        })
+        .map_err(errors::origami)?;
+    let out = PyDict::new(py);
+    modules_into(py, &out, &sol.modules)?;
+    out.set_item("energy_j", sol.energy)?;
+    out.set_item("tension_n", sol.tension)?;
+    let achieved = if sol.blocked.is_some() { sol.displacement / MM } else { tendon_mm };
+    out.set_item("tendon_mm_achieved", achieved)?;
+    out.set_item("blocked", sol.blocked.map(|b| b.as_str()))?;
+    out.set_item("kkt_residual", sol.convergence.kkt_residual)?;
+    Ok(out)
 }
 
 /// All 8^N final shapes of a stack: states (8^N, N), positions (mm) and normals.
@@ -269,7 +320,7 @@ impl ThreeTendonChain {
         self.has_last = false;
     }
 
-    /// Minimum-energy shape for stiffness S (3N, N·mm/rad) and tendon displacements D (3, mm).
+    /// Minimum-energy shape for stiffness S (3N, N·m/rad) and tendon displacements D (3, mm).
     #[pyo3(signature = (stiffness, tendon_mm, warm=true, method="auto"))]
     fn solve<'py>(
         &mut self,
@@ -290,7 +341,7 @@ impl ThreeTendonChain {
                 )));
             }
         };
-        let s: Vec<f64> = stiffness.as_slice()?.iter().map(|v| v * NMM).collect();
+        let s: Vec<f64> = stiffness.as_slice()?.to_vec();
         let d = tendon_mm.as_slice()?;
         if d.len() != 3 {
             return Err(errors::InvalidParameterError::new_err(format!("tendon_mm needs 3 entries, got {}", d.len())));
@@ -306,6 +357,9 @@ impl ThreeTendonChain {
         out.set_item("energy_j", sol.energy)?;
         out.set_item("slack", sol.slack.to_vec())?;
         out.set_item("tensions_n", PyArray1::from_vec(py, sol.tensions.to_vec()))?;
+        out.set_item("tendon_mm_achieved", PyArray1::from_vec(py, sol.achieved.map(|d| d / MM).to_vec()))?;
+        out.set_item("blocked", sol.blocked.map(|b| b.map(|b| b.as_str())).to_vec())?;
+        out.set_item("snap", sol.snap)?;
         out.set_item("iterations", sol.convergence.iterations)?;
         out.set_item("kkt_residual", sol.convergence.kkt_residual)?;
         out.set_item("method", format!("{:?}", sol.method).to_lowercase())?;
@@ -331,6 +385,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(origami_geometry, m)?)?;
     m.add_function(wrap_pyfunction!(origami_final_shapes, m)?)?;
     m.add_function(wrap_pyfunction!(origami_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(origami_solve_central, m)?)?;
     m.add_function(wrap_pyfunction!(origami_enumerate, m)?)?;
     m.add_class::<ThreeTendonChain>()?;
     Ok(())

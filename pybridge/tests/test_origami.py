@@ -99,3 +99,44 @@ def test_obstacles_report_collisions():
     assert bent["collision"] is True
     with pytest.raises(reconf.InvalidParameterError):
         origami.ThreeTendonChain(["CW"], obstacles=[{"kind": "sphere"}])
+
+
+def test_every_command_gets_an_answer_on_a_walk():
+    # The RL environment's use: warm starts, each displacement changed by up to 3 mm per
+    # step, clipped to the reach; stiffness in the thesis's 0.4-2.5 N·m/rad.
+    rng = np.random.default_rng(3)
+    for chirality in (["CW", "CCW"], ["CW", "CCW", "CW", "CCW", "CW"]):
+        chain = origami.ThreeTendonChain(chirality)
+        reach = np.array(chain.reach_mm)
+        for _ in range(3):
+            s = rng.uniform(0.4, 2.5, 3 * len(chirality))
+            d = np.zeros(3)
+            chain.reset()
+            for _ in range(150):
+                d = np.clip(d + rng.uniform(-3.0, 3.0, 3), 0.0, reach)
+                r = chain.solve(s, d)
+                assert r["kkt_residual"] < 1e-5
+                achieved = r["tendon_mm_achieved"]
+                for i in range(3):
+                    if r["blocked"][i] is None:
+                        assert achieved[i] == pytest.approx(d[i], abs=1e-9)
+                    else:
+                        assert r["blocked"][i] in ("facet_closed", "plate_contact", "branch_end")
+                        assert achieved[i] < d[i]
+                assert isinstance(r["snap"], bool)
+    # The static reach itself: every facet on that side folded, no error.
+    full = chain.solve(np.ones(15), reach * np.array([1.0, 0.0, 0.0]), warm=False)
+    assert full["blocked"] == [None, None, None]
+
+
+def test_central_tendon_stops_where_the_structure_does():
+    # A slant (one soft SVJ) ends at about 5.9 mm of pull (Table 2.1's T_m1); pulling 20 mm
+    # returns that shape, blocked, with a positive tension.
+    r = origami.origami_solve_central([True, False, False], 20.0)
+    assert r["blocked"] in ("branch_end", "facet_closed", "plate_contact")
+    assert 5.0 < r["tendon_mm_achieved"] < 7.0
+    assert r["tension_n"] > 0.0
+    free = origami.origami_solve_central([True, False, False], 3.0)
+    assert free["blocked"] is None and free["tendon_mm_achieved"] == 3.0
+    with pytest.raises(reconf.InfeasibleError):
+        origami.origami_solve_central([True, True, True], 500.0)

@@ -15,10 +15,7 @@ use crate::params::{BistableModule, Tuning};
 use crate::phase::symmetric_threshold_lc;
 use crate::units::{N_PER_M_PER_MJ_PER_MM2, deg_to_rad, mj_to_j, mm_to_m};
 
-/// `L_e` of [`Preset::ThesisForward`](crate::Preset::ThesisForward), mm (fit, see module docs).
-pub const THESIS_FORWARD_L_E_MM: f64 = 19.9807;
-/// `L_in` of [`Preset::ThesisForward`](crate::Preset::ThesisForward), mm.
-pub const THESIS_FORWARD_L_IN_MM: f64 = 31.9548;
+pub use crate::params::{THESIS_FORWARD_L_E_MM, THESIS_FORWARD_L_IN_MM};
 
 /// A parameter that can be fitted, named by its module-file key (value in file units).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

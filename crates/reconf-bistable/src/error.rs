@@ -24,7 +24,7 @@ pub struct NearestFeasible {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BistableError {
     /// A parameter is NaN, infinite or outside its physical range.
-    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    #[error("invalid parameter `{name}` = {}: {reason}", crate::units::Readable(*value))]
     InvalidParameter { name: &'static str, value: f64, reason: String },
     /// A module file or override could not be read.
     #[error("invalid module description: {0}")]

@@ -165,8 +165,8 @@ pub fn for_single_angle(module: &BistableModule, theta: f64, l_c: f64) -> Result
     let boxed = module.tuning_box;
     if l_c.is_finite() && !(boxed.l_c_min..=boxed.l_c_max).contains(&l_c) {
         return Err(BistableError::OutsideTuningBox(format!(
-            "L_c = {:.3} mm; the box is [{:.1}, {:.1}] mm (or a released cable)",
-            m_to_mm(l_c),
+            "L_c = {} mm; the box is [{:.1}, {:.1}] mm (or a released cable)",
+            crate::units::Readable(m_to_mm(l_c)),
             m_to_mm(boxed.l_c_min),
             m_to_mm(boxed.l_c_max)
         )));

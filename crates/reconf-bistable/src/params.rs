@@ -8,6 +8,19 @@ use serde::{Deserialize, Serialize};
 use crate::error::{BistableError, Result, finite};
 use crate::units::{N_PER_M_PER_MJ_PER_MM2, deg_to_rad, mj_to_j, mm_to_m, rad_to_deg};
 
+/// `L_e` of [`Preset::ThesisForward`], mm: fitted to the thesis's printed forward numbers
+/// (the calibration module documents the fit and its tests rerun it).
+pub const THESIS_FORWARD_L_E_MM: f64 = 19.9807;
+/// `L_in` of [`Preset::ThesisForward`], mm.
+pub const THESIS_FORWARD_L_IN_MM: f64 = 31.9548;
+
+/// Largest length accepted in a module description (l_t, l_e, l_in, l_c_max), m.
+pub const MAX_LENGTH: f64 = 1.0;
+/// Largest beam or tube bending stiffness accepted, J/rad² (1e5 mJ/rad²).
+pub const MAX_BENDING_STIFFNESS: f64 = 100.0;
+/// Largest spring stiffness accepted, N/m (1e3 mJ/mm²).
+pub const MAX_SPRING_STIFFNESS: f64 = 1e6;
+
 /// The two tuning parameters of section 3.1: the beams' initial bend and the cable length.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Tuning {
@@ -57,9 +70,9 @@ impl TuningBox {
             return Ok(());
         }
         Err(BistableError::OutsideTuningBox(format!(
-            "theta_in = {:.3} deg, L_c = {:.3} mm; the box is theta_in in [{:.1}, {:.1}] deg, L_c in [{:.1}, {:.1}] mm",
-            rad_to_deg(tuning.theta_in),
-            tuning.l_c * 1e3,
+            "theta_in = {} deg, L_c = {} mm; the box is theta_in in [{:.1}, {:.1}] deg, L_c in [{:.1}, {:.1}] mm",
+            crate::units::Readable(rad_to_deg(tuning.theta_in)),
+            crate::units::Readable(tuning.l_c * 1e3),
             rad_to_deg(self.theta_in_min),
             rad_to_deg(self.theta_in_max),
             self.l_c_min * 1e3,
@@ -127,11 +140,9 @@ impl Preset {
     pub fn module(self) -> BistableModule {
         let base = BistableModule::printed_constants();
         match self {
-            Preset::ThesisForward => BistableModule {
-                l_e: mm_to_m(crate::calibration::THESIS_FORWARD_L_E_MM),
-                l_in: mm_to_m(crate::calibration::THESIS_FORWARD_L_IN_MM),
-                ..base
-            },
+            Preset::ThesisForward => {
+                BistableModule { l_e: mm_to_m(THESIS_FORWARD_L_E_MM), l_in: mm_to_m(THESIS_FORWARD_L_IN_MM), ..base }
+            }
             Preset::ThesisRound => base,
         }
     }
@@ -191,6 +202,24 @@ impl BistableModule {
         positive("l_t", self.l_t)?;
         non_negative("l_e", self.l_e)?;
         positive("l_in", self.l_in)?;
+        // Plausible physical bounds (the prototype: k_b = 8.3 mJ/rad², lengths of 20-38 mm):
+        // a module of a metre or a stiffness a million times the prototype's is a typo.
+        let at_most = |name: &'static str, v: f64, max: f64, what: &str| -> Result<()> {
+            if v <= max {
+                Ok(())
+            } else {
+                Err(BistableError::InvalidParameter { name, value: v, reason: format!("must be at most {what}") })
+            }
+        };
+        // Reported in the description's own units (the keys of a module file).
+        for (name, v) in
+            [("l_t_mm", self.l_t), ("l_e_mm", self.l_e), ("l_in_mm", self.l_in), ("lc_max_mm", self.tuning_box.l_c_max)]
+        {
+            at_most(name, v * 1e3, MAX_LENGTH * 1e3, "1000 mm")?;
+        }
+        at_most("k_b_mj", self.k_b * 1e3, MAX_BENDING_STIFFNESS * 1e3, "1e5 mJ/rad² (100 J/rad²)")?;
+        at_most("k_t_mj", self.k_t * 1e3, MAX_BENDING_STIFFNESS * 1e3, "1e5 mJ/rad² (100 J/rad²)")?;
+        at_most("k_s_mj_per_mm2", self.k_s * 1e-3, MAX_SPRING_STIFFNESS * 1e-3, "1e3 mJ/mm² (1e6 N/m)")?;
         if self.n_beams == 0 || self.n_beams > 16 {
             return Err(BistableError::InvalidParameter {
                 name: "n_beams",

@@ -32,3 +32,19 @@ pub fn mj_to_j(mj: f64) -> f64 {
 pub fn j_to_mj(j: f64) -> f64 {
     j / J_PER_MJ
 }
+
+/// A number for messages: three decimals in the everyday range, `1e300`-style scientific
+/// notation outside it (so that an absurd input does not print 300 digits).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Readable(pub f64);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v.is_finite() && v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v:.3}")
+        }
+    }
+}

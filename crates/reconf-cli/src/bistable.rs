@@ -20,7 +20,9 @@ use crate::plot;
 /// Where the module's parameters come from.
 #[derive(Debug, Clone, Args)]
 pub struct ModuleArgs {
-    /// Module file (TOML, unit-named keys such as `k_b_mj`, `l_e_mm`, `lc_max_mm`).
+    /// Module file (TOML, unit-named keys such as `k_b_mj`, `l_e_mm`, `lc_max_mm`). Accepted
+    /// ranges: lengths (`l_t_mm`, `l_e_mm`, `l_in_mm`, `lc_max_mm`) up to 1000 mm, `k_b_mj`
+    /// and `k_t_mj` up to 1e5 mJ/rad², `k_s_mj_per_mm2` up to 1e3 mJ/mm², `n_beams` 1-16.
     #[arg(long, value_name = "FILE.toml")]
     pub module: Option<PathBuf>,
     /// Override one parameter, e.g. `--set l_e_mm=21 --set n_beams=2` (repeatable).
@@ -145,7 +147,7 @@ pub struct ForwardArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub theta_in_deg: f64,
     /// Adjustable cable length, millimetres.
-    #[arg(long)]
+    #[arg(allow_hyphen_values = true, long)]
     pub lc_mm: f64,
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
@@ -184,16 +186,16 @@ pub struct InverseArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub theta_r_deg: Option<f64>,
     /// Chosen cable length for a single (monostable) resting angle, millimetres.
-    #[arg(long, conflicts_with = "released_cable")]
+    #[arg(allow_hyphen_values = true, long, conflicts_with = "released_cable")]
     pub lc_mm: Option<f64>,
     /// For a single resting angle: the cable is fully released (the spring never stretches).
     #[arg(long)]
     pub released_cable: bool,
     /// Desired left energy barrier, millijoules.
-    #[arg(long, conflicts_with_all = ["theta_l_deg", "theta_r_deg"])]
+    #[arg(allow_hyphen_values = true, long, conflicts_with_all = ["theta_l_deg", "theta_r_deg"])]
     pub barrier_left_mj: Option<f64>,
     /// Desired right energy barrier, millijoules.
-    #[arg(long, conflicts_with_all = ["theta_l_deg", "theta_r_deg"])]
+    #[arg(allow_hyphen_values = true, long, conflicts_with_all = ["theta_l_deg", "theta_r_deg"])]
     pub barrier_right_mj: Option<f64>,
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
@@ -547,13 +549,13 @@ pub struct ArmArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub m1_theta_in_deg: f64,
     /// Module 1: cable length, millimetres.
-    #[arg(long)]
+    #[arg(allow_hyphen_values = true, long)]
     pub m1_lc_mm: f64,
     /// Module 2 (outer): theta_in, degrees.
     #[arg(long, allow_hyphen_values = true)]
     pub m2_theta_in_deg: f64,
     /// Module 2: cable length, millimetres.
-    #[arg(long)]
+    #[arg(allow_hyphen_values = true, long)]
     pub m2_lc_mm: f64,
     /// Where both modules rest before the pull (left: the right cable pulls, shape C).
     #[arg(long, value_enum, default_value = "left")]
@@ -562,7 +564,7 @@ pub struct ArmArgs {
     #[arg(long)]
     pub make_first: Option<u8>,
     /// Required barrier margin for --make-first (0.2: at most 80% of the other's barrier).
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(allow_hyphen_values = true, long, default_value_t = 0.2)]
     pub margin: f64,
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,

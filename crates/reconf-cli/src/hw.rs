@@ -67,13 +67,13 @@ struct PullArgs {
     #[arg(long, default_value_t = 0)]
     motor: u8,
     /// Target tendon displacement (mm), 0 = released.
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_hyphen_values = true, long, value_name = "MM")]
     to_mm: f64,
     /// Tendon speed (mm/s); the thesis walks at 18.6 and crawls at 42.3.
-    #[arg(long, value_name = "MM_PER_S", default_value_t = 18.6)]
+    #[arg(allow_hyphen_values = true, long, value_name = "MM_PER_S", default_value_t = 18.6)]
     speed_mm_s: f64,
     /// Keep holding the target this long (s) before the link closes and the motor stops.
-    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    #[arg(allow_hyphen_values = true, long, value_name = "S", default_value_t = 0.0)]
     hold_s: f64,
 }
 
@@ -96,7 +96,7 @@ struct HeatArgs {
     #[arg(long, default_value_t = 0)]
     heater: u8,
     /// How long (s); softening defaults to the thesis's 20 s, holding needs a value.
-    #[arg(long, value_name = "S")]
+    #[arg(allow_hyphen_values = true, long, value_name = "S")]
     seconds: Option<f64>,
 }
 
@@ -119,10 +119,10 @@ struct GaitArgs {
     #[arg(long, default_value_t = 3)]
     cycles: u16,
     /// Tendon displacement of an actuated leg (mm); defaults per gait.
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_hyphen_values = true, long, value_name = "MM")]
     displacement_mm: Option<f64>,
     /// Motor speed (mm/s); defaults to the thesis's 18.6 (walk), 42.3 (crawl), 20 (inch).
-    #[arg(long, value_name = "MM_PER_S")]
+    #[arg(allow_hyphen_values = true, long, value_name = "MM_PER_S")]
     speed_mm_s: Option<f64>,
 }
 
@@ -138,10 +138,10 @@ struct TuneArgs {
     #[arg(long, default_value_t = SMB_HEATER)]
     heater: u8,
     /// Heating time at 10 V (s).
-    #[arg(long, value_name = "S", default_value_t = 200.0)]
+    #[arg(allow_hyphen_values = true, long, value_name = "S", default_value_t = 200.0)]
     heat_s: f64,
     /// Holding time while the beams cool (s).
-    #[arg(long, value_name = "S", default_value_t = 320.0)]
+    #[arg(allow_hyphen_values = true, long, value_name = "S", default_value_t = 320.0)]
     hold_s: f64,
 }
 
@@ -151,7 +151,7 @@ struct RecordArgs {
     #[arg(long, value_name = "FILE")]
     output: PathBuf,
     /// How long to record (s).
-    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    #[arg(allow_hyphen_values = true, long, value_name = "S", default_value_t = 10.0)]
     seconds: f64,
 }
 

@@ -12,16 +12,13 @@ use reconf_origami::central::{CentralTendonSolver, DEFAULT_SOFT_STIFFNESS, Final
 use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, Part, part_distances};
 use reconf_origami::geometry::MM;
 use reconf_origami::{
-    Chirality, Convergence, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, ModuleShape, OrigamiError,
-    ThreeTendonSolver, TopFrame,
+    Blocked, Chirality, Convergence, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, ModuleShape,
+    OrigamiError, ThreeTendonSolver, TopFrame,
 };
 use serde::Deserialize;
 use serde_json::{Value, json};
 
 use crate::output::{Format, infeasible, invalid, print};
-
-/// N·mm/rad (CLI stiffness unit) to N·m/rad.
-const NMM_PER_RAD: f64 = 1e-3;
 
 /// Which tendon model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -69,8 +66,8 @@ pub struct StackArgs {
     /// Geometry preset for modules without explicit joints.
     #[arg(long, value_enum, default_value = "table21")]
     pub preset: Preset,
-    /// Tube stiffness for preset modules, N·m/rad (default: the crate's preset value).
-    #[arg(long, value_name = "NM_PER_RAD")]
+    /// Tube stiffness for preset modules, N·m/rad (default 0.05; at most 1000).
+    #[arg(allow_hyphen_values = true, long, value_name = "NM_PER_RAD")]
     pub k_tube_nm_per_rad: Option<f64>,
 }
 
@@ -263,7 +260,9 @@ impl StackArgs {
     }
 }
 
-/// `solve-shape`.
+/// `solve-shape`. Stack files: one `[[modules]]` table per module, bottom to top; joint
+/// coordinates and translations within 1000 mm, `plate_offset_mm` 0-1000 mm,
+/// `plate_circumradius_mm` up to 1000 mm, `k_tube_nm_per_rad` 0-1000 N·m/rad.
 #[derive(Debug, Clone, Args)]
 pub struct SolveShapeArgs {
     #[command(flatten)]
@@ -274,12 +273,12 @@ pub struct SolveShapeArgs {
     /// Center tendon: soft SVJs, 3 per module (1 = soft, 0 = rigid), module by module.
     #[arg(long, value_delimiter = ',', value_name = "0|1,...")]
     pub soft: Vec<u8>,
-    /// Three tendons: SVJ stiffness S, 3 per module (N·mm/rad); center tendon: stiffness of
-    /// the soft SVJs (default 1 N·mm/rad).
-    #[arg(long, value_delimiter = ',', value_name = "S1,...", allow_negative_numbers = true)]
+    /// Three tendons: SVJ stiffness S, 3 per module, N·m/rad (the thesis's design range is
+    /// 0.4-2.5); center tendon: stiffness of the soft SVJs, N·m/rad (default 1).
+    #[arg(allow_hyphen_values = true, long, value_delimiter = ',', value_name = "S1,...")]
     pub stiffness: Vec<f64>,
     /// Tendon displacement(s) in mm: one (center) or three (three).
-    #[arg(long, value_delimiter = ',', value_name = "D", allow_negative_numbers = true)]
+    #[arg(allow_hyphen_values = true, long, value_delimiter = ',', value_name = "D")]
     pub tendon_mm: Vec<f64>,
     /// Center tendon: pull in 0.1 mm steps to the final shape (contact or end of branch).
     #[arg(long)]
@@ -289,7 +288,7 @@ pub struct SolveShapeArgs {
     #[arg(long)]
     pub sweep: bool,
     /// Step of `--sweep`/`--final` for the center tendon, mm.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(allow_hyphen_values = true, long, default_value_t = 0.1)]
     pub step_mm: f64,
     /// Steps of `--sweep` for three tendons.
     #[arg(long, default_value_t = 20)]
@@ -308,7 +307,7 @@ pub struct SolveShapeArgs {
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Link radius for the collision test against the stack file's `[[obstacles]]`, mm.
-    #[arg(long, default_value_t = DEFAULT_LINK_RADIUS / MM)]
+    #[arg(allow_hyphen_values = true, long, default_value_t = DEFAULT_LINK_RADIUS / MM)]
     pub link_radius_mm: f64,
 }
 
@@ -340,6 +339,12 @@ struct Row {
     energy_j: f64,
     slack: Option<[bool; 3]>,
     tensions_n: Vec<f64>,
+    /// The displacement each tendon reached (the command unless blocked), mm.
+    achieved_mm: Vec<f64>,
+    /// Per tendon: why it stopped short of the command, or `None`.
+    blocked: Vec<Option<Blocked>>,
+    /// The shape jumped on a warm solve (a discontinuous change of the active set).
+    snap: bool,
     convergence: Convergence,
     extra: Value,
 }
@@ -355,6 +360,9 @@ impl Row {
             "end_effector_mm": self.end_effector_mm().map(r6),
             "energy_j": self.energy_j,
             "tensions_n": self.tensions_n,
+            "tendon_mm_achieved": self.achieved_mm.iter().map(|d| r6(*d)).collect::<Vec<_>>(),
+            "blocked": self.blocked.iter().map(|b| b.map(Blocked::as_str)).collect::<Vec<_>>(),
+            "snap": self.snap,
             "modules": self.modules.iter().map(module_json).collect::<Vec<_>>(),
             "convergence": convergence_json(&self.convergence),
         });
@@ -386,6 +394,7 @@ impl Solvers {
     ) -> Result<(CentralTendonSolver, Row)> {
         let mut solver = self.center_solver(soft, stiffness)?;
         let sol = solver.solve(tendon_mm * MM, warm).map_err(lib_error)?;
+        let achieved = if sol.blocked.is_some() { sol.displacement / MM } else { tendon_mm };
         let row = Row {
             tendon_mm: vec![tendon_mm],
             modules: sol.modules.clone(),
@@ -393,6 +402,9 @@ impl Solvers {
             energy_j: sol.energy,
             slack: None,
             tensions_n: vec![sol.tension],
+            achieved_mm: vec![achieved],
+            blocked: vec![sol.blocked],
+            snap: false,
             convergence: sol.convergence,
             extra: json!({ "slack": [tendon_mm <= 0.0] }),
         };
@@ -410,8 +422,8 @@ impl Solvers {
         let states: Vec<SvjStates> = soft.chunks(3).map(|c| SvjStates([c[0] == 1, c[1] == 1, c[2] == 1])).collect();
         let k: Vec<[f64; 3]> = match stiffness.len() {
             0 => vec![[DEFAULT_SOFT_STIFFNESS; 3]; n],
-            1 => vec![[stiffness[0] * NMM_PER_RAD; 3]; n],
-            l if l == 3 * n => stiffness.chunks(3).map(|c| [c[0], c[1], c[2]].map(|v| v * NMM_PER_RAD)).collect(),
+            1 => vec![[stiffness[0]; 3]; n],
+            l if l == 3 * n => stiffness.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
             l => {
                 return Err(invalid(format!(
                     "--stiffness needs 1 or {} entries for the center tendon, got {l}",
@@ -434,7 +446,7 @@ impl Solvers {
                 self.three.insert(s)
             }
         };
-        let s: Vec<f64> = stiffness.iter().map(|v| v * NMM_PER_RAD).collect();
+        let s: Vec<f64> = stiffness.to_vec();
         let d = [tendon_mm[0] * MM, tendon_mm[1] * MM, tendon_mm[2] * MM];
         let sol = solver.solve(&s, d, warm, method).map_err(lib_error)?;
         Ok(Row {
@@ -444,6 +456,9 @@ impl Solvers {
             energy_j: sol.energy,
             slack: Some(sol.slack),
             tensions_n: sol.tensions.to_vec(),
+            achieved_mm: sol.achieved.iter().map(|d| d / MM).collect(),
+            blocked: sol.blocked.to_vec(),
+            snap: sol.snap,
             convergence: sol.convergence,
             extra: json!({ "method": format!("{:?}", sol.method).to_lowercase() }),
         })
@@ -452,6 +467,9 @@ impl Solvers {
 
 /// `solve-shape`.
 pub fn solve_shape(args: SolveShapeArgs) -> Result<()> {
+    if let Some(path) = &args.plot {
+        crate::plot::check_path(path)?;
+    }
     let modules = args.stack.build()?;
     let method = match args.method {
         MethodArg::Auto => Method::Auto,
@@ -489,6 +507,9 @@ pub fn solve_shape(args: SolveShapeArgs) -> Result<()> {
                         energy_j: p.energy,
                         slack: None,
                         tensions_n: vec![p.tension],
+                        achieved_mm: vec![p.displacement / MM],
+                        blocked: vec![None],
+                        snap: false,
                         convergence: p.convergence,
                         extra: json!({}),
                     })
@@ -591,6 +612,11 @@ fn render(rows: &[Row], format: Format, sweep: bool, end: Option<&str>, kind: Te
                     ",m{m}_alpha_rad,m{m}_beta_rad,m{m}_phi_rad,m{m}_dx_mm,m{m}_dy_mm,m{m}_dz_mm,m{m}_b1_mm,m{m}_b2_mm,m{m}_b3_mm"
                 );
             }
+            out.push_str(if kind == TendonKind::Three {
+                ",d1_achieved_mm,d2_achieved_mm,d3_achieved_mm,blocked1,blocked2,blocked3"
+            } else {
+                ",tendon_mm_achieved,blocked"
+            });
             out.push('\n');
             for r in rows {
                 let mut line: Vec<String> = r.tendon_mm.iter().map(|d| format!("{d:.6}")).collect();
@@ -601,6 +627,8 @@ fn render(rows: &[Row], format: Format, sweep: bool, end: Option<&str>, kind: Te
                     line.extend(m.d.iter().map(|v| format!("{:.6}", v / MM)));
                     line.extend(m.diagonals.iter().map(|v| format!("{:.6}", v / MM)));
                 }
+                line.extend(r.achieved_mm.iter().map(|v| format!("{v:.6}")));
+                line.extend(r.blocked.iter().map(|b| b.map(Blocked::as_str).unwrap_or("").to_string()));
                 out.push_str(&line.join(","));
                 out.push('\n');
             }
@@ -620,6 +648,23 @@ fn render(rows: &[Row], format: Format, sweep: bool, end: Option<&str>, kind: Te
                     r.energy_j,
                     r.slack.map(|s| format!("   slack {s:?}")).unwrap_or_default()
                 );
+                if r.blocked.iter().any(Option::is_some) || r.snap {
+                    let what: Vec<String> = r
+                        .blocked
+                        .iter()
+                        .zip(&r.achieved_mm)
+                        .enumerate()
+                        .filter_map(|(i, (b, a))| {
+                            b.map(|b| format!("tendon {} stopped at {a:.4} mm ({})", i + 1, b.as_str()))
+                        })
+                        .collect();
+                    let snap = if r.snap { "   snap: the shape jumped (active set changed)" } else { "" };
+                    let _ = writeln!(
+                        out,
+                        "blocked: {}{snap}",
+                        if what.is_empty() { "none".into() } else { what.join(", ") }
+                    );
+                }
                 if !sweep || rows.len() == 1 {
                     let _ = writeln!(
                         out,
@@ -742,6 +787,9 @@ pub struct EnumerateArgs {
 
 /// `enumerate-shapes`: all 8^N final shapes.
 pub fn enumerate_shapes(args: EnumerateArgs) -> Result<()> {
+    if let Some(path) = &args.plot {
+        crate::plot::check_path(path)?;
+    }
     let modules = args.stack.build()?;
     if modules.len() > 6 {
         return Err(invalid(format!("8^{} shapes is too many to print; use at most 6 modules", modules.len())));
@@ -804,13 +852,6 @@ fn plot_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("plotting failed: {e}")
 }
 
-fn ensure_parent(path: &Path) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    Ok(())
-}
-
 /// Joint positions of the whole stack in the base frame (mm): per module, bottom and top
 /// joints.
 type Triangle = [[f64; 3]; 3];
@@ -835,11 +876,16 @@ fn stack_joints(modules: &[ModuleGeometry], shapes: &[ModuleShape]) -> Vec<(Tria
 }
 
 fn plot_stack(path: &Path, modules: &[ModuleGeometry], row: &Row) -> Result<()> {
-    ensure_parent(path)?;
+    let mut svg = String::new();
+    draw_stack(&mut svg, modules, row)?;
+    crate::plot::save(path, &svg)
+}
+
+fn draw_stack(svg: &mut String, modules: &[ModuleGeometry], row: &Row) -> Result<()> {
     let joints = stack_joints(modules, &row.shapes);
     let all: Vec<[f64; 3]> = joints.iter().flat_map(|(b, t)| b.iter().chain(t.iter()).copied()).collect();
     let span = all.iter().flat_map(|p| p.iter().map(|v| v.abs())).fold(10.0, f64::max) * 1.1;
-    let root = SVGBackend::new(path, (1000, 520)).into_drawing_area();
+    let root = SVGBackend::with_string(svg, (1000, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_err)?;
     let (left, right) = root.split_horizontally(500);
     for (area, (ia, ib), title) in
@@ -877,9 +923,14 @@ fn plot_stack(path: &Path, modules: &[ModuleGeometry], row: &Row) -> Result<()> 
 }
 
 fn plot_scatter(path: &Path, points: &[([f64; 3], [f64; 3])], n_modules: usize) -> Result<()> {
-    ensure_parent(path)?;
+    let mut svg = String::new();
+    draw_scatter(&mut svg, points, n_modules)?;
+    crate::plot::save(path, &svg)
+}
+
+fn draw_scatter(svg: &mut String, points: &[([f64; 3], [f64; 3])], n_modules: usize) -> Result<()> {
     let span = points.iter().flat_map(|(p, _)| p.iter().map(|v| v.abs())).fold(10.0, f64::max) * 1.1;
-    let root = SVGBackend::new(path, (1100, 560)).into_drawing_area();
+    let root = SVGBackend::with_string(svg, (1100, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_err)?;
     let (left, right) = root.split_horizontally(500);
     let normal_len = span * 0.08;

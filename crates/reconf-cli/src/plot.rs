@@ -1,6 +1,6 @@
-//! Plots of the bistable module's energy landscape, phase diagram and feasible regions.
-//! Drawn as SVG by plotters; a `.png` path is rasterised from that SVG by resvg with the
-//! system's fonts.
+//! Plots of the bistable module's energy landscape, phase diagram and feasible regions, and
+//! the one way every plot is written: drawn as SVG by plotters; a `.png` path is rasterised
+//! from that SVG by resvg with the system's fonts; any other extension is refused.
 
 use std::path::Path;
 
@@ -16,8 +16,18 @@ fn err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("plotting failed: {e}")
 }
 
+/// Refuses a plot path that is neither `.svg` nor `.png` (before any work is done).
+pub fn check_path(path: &Path) -> Result<()> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("svg" | "png") => Ok(()),
+        _ => Err(crate::output::invalid(format!("plot path {} must end in .svg or .png", path.display()))),
+    }
+}
+
 /// Writes the drawn SVG to `path`: as is for `.svg`, rasterised for `.png`.
-fn save(path: &Path, svg: &str) -> Result<()> {
+pub fn save(path: &Path, svg: &str) -> Result<()> {
+    check_path(path)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }

@@ -250,3 +250,82 @@ fn snapshots_of_help_and_table_output() {
             .join("\n")
     );
 }
+
+#[test]
+fn tendons_that_cannot_pull_further_stop_and_say_why() {
+    // Three tendons: every result carries the achieved displacements and the blocked list.
+    let v = json(&[
+        "solve-shape",
+        "--modules",
+        "2",
+        "--tendons",
+        "three",
+        "--stiffness",
+        "1,1,1,2,2,2",
+        "--tendon-mm",
+        "30,10,0",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(floats(&v["tendon_mm_achieved"]), vec![30.0, 10.0, 0.0]);
+    assert_eq!(v["blocked"], serde_json::json!([null, null, null]));
+    assert_eq!(v["snap"], serde_json::json!(false));
+    // The static reach is reachable (every facet on side 1 folded); beyond it, exit 3.
+    let reach = 2.0 * (52.751982 - 1.215_7);
+    let at = format!("{:.3},0,0", reach - 0.01);
+    let v = json(&[
+        "solve-shape",
+        "--modules",
+        "2",
+        "--tendons",
+        "three",
+        "--tendon-mm",
+        &at,
+        "--stiffness",
+        "1,1,1,1,1,1",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(v["blocked"], serde_json::json!([null, null, null]));
+    let beyond = format!("{:.3},0,0", reach + 1.0);
+    let out = cli(&[
+        "solve-shape",
+        "--modules",
+        "2",
+        "--tendons",
+        "three",
+        "--tendon-mm",
+        &beyond,
+        "--stiffness",
+        "1,1,1,1,1,1",
+    ]);
+    assert_eq!(out.status.code(), Some(3));
+    // Center tendon: a slant ends at about 5.9 mm; a 20 mm pull stops there, exit 0.
+    let v = json(&[
+        "solve-shape",
+        "--chirality",
+        "CCW",
+        "--tendons",
+        "center",
+        "--soft",
+        "1,0,0",
+        "--tendon-mm",
+        "20",
+        "--format",
+        "json",
+    ]);
+    let achieved = floats(&v["tendon_mm_achieved"])[0];
+    assert!(achieved > 5.0 && achieved < 7.0, "{achieved}");
+    assert!(v["blocked"][0].is_string(), "{}", v["blocked"]);
+    assert!(floats(&v["tensions_n"])[0] > 0.0);
+    // Batch lines carry the same fields.
+    let lines = "{\"soft\": [1,0,0], \"tendon_mm\": 3}\n{\"soft\": [1,0,0], \"tendon_mm\": 25}\n";
+    let file = temp_file("central.jsonl", lines);
+    let out =
+        cli(&["solve-shape", "--chirality", "CCW", "--tendons", "center", "--batch", file.to_str().expect("path")]);
+    assert!(out.status.success());
+    let rows: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    assert_eq!(rows[0]["blocked"], serde_json::json!([null]));
+    assert!(rows[1]["blocked"][0].is_string());
+}

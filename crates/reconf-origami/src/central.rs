@@ -13,6 +13,7 @@ use crate::geometry::{MM, ModuleGeometry};
 use crate::kinematics::ModuleShape;
 use crate::pose::Pose;
 use crate::sqp::{ChainSqp, Convergence, SolverSettings, TendonModel};
+use crate::three::Blocked;
 
 /// The thesis's simulation step: 0.1 mm of tendon per step (section 2.2.2).
 pub const THESIS_STEP: f64 = 0.1 * MM;
@@ -20,9 +21,9 @@ pub const THESIS_STEP: f64 = 0.1 * MM;
 /// Continuation step of a cold-started solve, m.
 pub const COLD_START_STEP: f64 = 0.5 * MM;
 
-/// Default stiffness of a soft SVJ in the binary model, N·m/rad (scale-free for equal
-/// stiffnesses; see the crate docs).
-pub const DEFAULT_SOFT_STIFFNESS: f64 = 1e-3;
+/// Default stiffness of a soft SVJ in the binary model, N·m/rad (inside the thesis's design
+/// range 0.4-2.5 N·m/rad; shapes with equal stiffnesses do not depend on it).
+pub const DEFAULT_SOFT_STIFFNESS: f64 = 1.0;
 
 /// Which SVJs of one module are soft.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize)]
@@ -80,6 +81,10 @@ pub struct CentralSolution {
     pub min_clearance: f64,
     /// SQP report.
     pub convergence: Convergence,
+    /// The commanded displacement, m ([`Self::displacement`] is the one reached).
+    pub commanded: f64,
+    /// `None`, or why the tendon stopped short of [`Self::commanded`].
+    pub blocked: Option<Blocked>,
     #[serde(skip)]
     pub(crate) shapes: Vec<ModuleShape>,
 }
@@ -139,7 +144,7 @@ pub struct CentralTendonSolver {
 impl CentralTendonSolver {
     /// A chain with binary SVJs; soft ones have stiffness `soft_stiffness` (N·m/rad).
     pub fn try_new(modules: Vec<ModuleGeometry>, soft: Vec<SvjStates>, soft_stiffness: f64) -> Result<Self> {
-        positive("soft_stiffness", soft_stiffness)?;
+        crate::error::stiffness("soft_stiffness", soft_stiffness)?;
         let stiffness = vec![[soft_stiffness; 3]; modules.len()];
         Self::try_with_stiffness(modules, soft, stiffness)
     }
@@ -162,13 +167,17 @@ impl CentralTendonSolver {
         for (s, k) in soft.iter().zip(&stiffness) {
             for i in 0..3 {
                 if s.0[i] {
-                    positive("stiffness", k[i])?;
+                    crate::error::stiffness("stiffness", k[i])?;
                 }
             }
         }
         let free: Vec<[bool; 3]> = soft.iter().map(|s| s.0).collect();
         let sqp = ChainSqp::new(&modules, &free, true, false);
-        Ok(Self { modules, soft, stiffness, sqp, settings: SolverSettings::default() })
+        // The sweep locates the end of a branch by where the SQP stops converging: no relaxed
+        // acceptance here, so that the end is found where the minimum is lost.
+        let defaults = SolverSettings::default();
+        let settings = SolverSettings { acceptable_kkt_tolerance: defaults.kkt_tolerance, ..defaults };
+        Ok(Self { modules, soft, stiffness, sqp, settings })
     }
 
     /// Replaces the SQP settings.
@@ -205,6 +214,8 @@ impl CentralTendonSolver {
             tension,
             min_clearance,
             convergence,
+            commanded: displacement,
+            blocked: None,
             shapes,
         }
     }
@@ -216,7 +227,98 @@ impl CentralTendonSolver {
 
     /// Solves for displacement `displacement` (m), starting from `warm` (a nearby solution's
     /// shapes) or the rest shape. The branch followed is the one nearest to the start.
+    ///
+    /// Every displacement below [`Self::reach`] gets an answer: where the pull would bring
+    /// the plates into contact, close a facet or end the equilibrium branch before the
+    /// command, the tendon stops there (as the motor stalls), located by bisection, with
+    /// [`CentralSolution::blocked`] saying why and [`CentralSolution::displacement`] how far it
+    /// got.
     pub fn solve(&mut self, displacement: f64, warm: Option<&[ModuleShape]>) -> Result<CentralSolution> {
+        match self.solve_exact(displacement, warm) {
+            Ok(sol) if sol.min_clearance >= 0.0 => Ok(sol),
+            Ok(_) | Err(OrigamiError::NotConverged { .. }) | Err(OrigamiError::NoPose { .. }) => {
+                self.solve_blocked(displacement, warm)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The start of a solve as a solution: the warm shapes (re-solved at their own
+    /// displacement) or rest.
+    fn start_point(&mut self, warm: Option<&[ModuleShape]>) -> CentralSolution {
+        let Some(w) = warm.filter(|w| w.len() == self.modules.len()) else {
+            return self.rest();
+        };
+        let d: f64 = self.modules.iter().zip(w).map(|(g, s)| g.central_tendon_displacement(s)).sum();
+        if d <= 1e-12 {
+            return self.rest();
+        }
+        match self.solve_exact(d, Some(w)) {
+            Ok(sol) if sol.min_clearance >= -1e-10 => sol,
+            _ => {
+                let energy = self
+                    .modules
+                    .iter()
+                    .zip(w)
+                    .zip(&self.stiffness)
+                    .map(|((g, s), k)| crate::energy::module_energy(g, k, s))
+                    .sum();
+                self.package(d, w.to_vec(), energy, 0.0, Convergence::default())
+            }
+        }
+    }
+
+    /// Pulls from the start towards `displacement` in [`COLD_START_STEP`] steps and stops at
+    /// the first contact or end of the branch (bisected), as [`Self::sweep`] does.
+    fn solve_blocked(&mut self, displacement: f64, warm: Option<&[ModuleShape]>) -> Result<CentralSolution> {
+        let mut prev = self.start_point(warm);
+        let from = prev.displacement;
+        let n_steps = (((displacement - from).abs() / COLD_START_STEP).ceil() as usize).max(1);
+        for k in 1..=n_steps {
+            let target = from + (displacement - from) * k as f64 / n_steps as f64;
+            match self.solve_exact(target, Some(&prev.shapes.clone())) {
+                Ok(sol) if sol.min_clearance >= 0.0 => prev = sol,
+                Ok(_) => {
+                    let mut last = self.bisect(prev, target, true)?;
+                    last.commanded = displacement;
+                    last.blocked = Some(Blocked::PlateContact);
+                    return Ok(last);
+                }
+                Err(OrigamiError::NotConverged { .. }) | Err(OrigamiError::NoPose { .. }) => {
+                    let mut last = self.bisect(prev, target, false)?;
+                    last.commanded = displacement;
+                    last.blocked = Some(if last.min_clearance.abs() < 1e-9 {
+                        Blocked::PlateContact
+                    } else if self.facet_closed(&last) {
+                        Blocked::FacetClosed
+                    } else {
+                        Blocked::BranchEnd
+                    });
+                    return Ok(last);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        prev.commanded = displacement;
+        Ok(prev)
+    }
+
+    /// Whether a soft diagonal of `sol` is folded to its facet's limit.
+    fn facet_closed(&self, sol: &CentralSolution) -> bool {
+        self.modules.iter().enumerate().any(|(m, g)| {
+            (0..3).any(|i| {
+                self.soft[m].0[i]
+                    && self
+                        .sqp
+                        .lower_bound(m, i)
+                        .is_some_and(|x| sol.shapes[m].diagonals[i] <= x * g.diagonal_rest_lengths()[i] * (1.0 + 1e-4))
+            })
+        })
+    }
+
+    /// [`Self::solve`] without stopping at a barrier: an error where the pull cannot be met
+    /// on this branch, a result with negative clearance where the plates pass each other.
+    pub fn solve_exact(&mut self, displacement: f64, warm: Option<&[ModuleShape]>) -> Result<CentralSolution> {
         crate::error::finite("displacement", displacement)?;
         if displacement >= self.reach() {
             return Err(OrigamiError::BeyondReach {
@@ -288,7 +390,7 @@ impl CentralTendonSolver {
             if prev.displacement >= limit {
                 return Ok(Trajectory { points, end: SweepEnd::MaxDisplacement });
             }
-            match self.solve(target, Some(&prev.shapes)) {
+            match self.solve_exact(target, Some(&prev.shapes)) {
                 Ok(sol) if sol.min_clearance >= 0.0 => {
                     points.push(sol);
                 }
@@ -322,7 +424,7 @@ impl CentralTendonSolver {
                 break;
             }
             let mid = 0.5 * (good.displacement + bad);
-            match self.solve(mid, Some(&good.shapes)) {
+            match self.solve_exact(mid, Some(&good.shapes)) {
                 Ok(sol) if sol.min_clearance >= 0.0 => good = sol,
                 Ok(sol) => {
                     if contact && sol.min_clearance > -1e-10 {

@@ -7,7 +7,7 @@
 #[non_exhaustive]
 pub enum OrigamiError {
     /// A length, stiffness or other input is not a finite number of the allowed sign.
-    #[error("invalid input `{name}` = {value}: {reason}")]
+    #[error("invalid input `{name}` = {}: {reason}", Readable(*value))]
     InvalidInput {
         /// Which input.
         name: &'static str,
@@ -33,7 +33,7 @@ pub enum OrigamiError {
         iterations: usize,
     },
     /// A tendon displacement cannot be reached by this module stack.
-    #[error("tendon displacement {requested_mm:.4} mm is beyond reach (at most {max_mm:.4} mm) on tendon {tendon}")]
+    #[error("tendon displacement {} mm is beyond reach (at most {max_mm:.4} mm) on tendon {tendon}", Readable(*requested_mm))]
     BeyondReach {
         /// Tendon index (0-based); 0 for the single central tendon.
         tendon: usize,
@@ -68,6 +68,22 @@ pub enum OrigamiError {
     },
 }
 
+/// A number for messages: four decimals in the everyday range, `1e300`-style scientific
+/// notation outside it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Readable(pub f64);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v:.4}")
+        }
+    }
+}
+
 /// Shorthand used throughout the crate.
 pub type Result<T> = std::result::Result<T, OrigamiError>;
 
@@ -95,5 +111,28 @@ pub(crate) fn finite(name: &'static str, value: f64) -> Result<f64> {
         Ok(value)
     } else {
         Err(OrigamiError::InvalidInput { name, value, reason: "must be finite" })
+    }
+}
+
+/// Largest SVJ or tube stiffness accepted, N·m/rad (the thesis's design range is 0.4-2.5).
+pub const MAX_STIFFNESS: f64 = 1e3;
+/// Largest joint coordinate, plate offset or radius accepted, m (modules are centimetres).
+pub const MAX_LENGTH: f64 = 1.0;
+
+/// Checks a stiffness: finite, > 0 and at most [`MAX_STIFFNESS`] N·m/rad.
+pub(crate) fn stiffness(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 && value <= MAX_STIFFNESS {
+        Ok(value)
+    } else {
+        Err(OrigamiError::InvalidInput { name, value, reason: "must be in (0, 1000] N·m/rad" })
+    }
+}
+
+/// Checks a length or coordinate: finite and at most [`MAX_LENGTH`] (1 m) in magnitude.
+pub(crate) fn bounded_length(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value.abs() <= MAX_LENGTH {
+        Ok(value)
+    } else {
+        Err(OrigamiError::InvalidInput { name, value, reason: "(in m) must be finite and within 1 m (1000 mm)" })
     }
 }

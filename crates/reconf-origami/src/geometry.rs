@@ -3,16 +3,16 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{OrigamiError, Result, finite, non_negative, positive};
+use crate::error::{OrigamiError, Result, bounded_length, finite, non_negative, positive};
 use crate::pose::{Pose, rot_z};
 
 /// Millimetres to metres.
 pub const MM: f64 = 1e-3;
 
 /// Tube (joint) bending stiffness of the presets, N·m/rad. The thesis gives no value; this is
-/// a small fraction of the soft SVJ stiffness so that the tubes only break ties (see the
-/// crate docs, "Readings of the thesis").
-pub const DEFAULT_TUBE_STIFFNESS: f64 = 5e-5;
+/// 5 % of the default soft SVJ stiffness (1 N·m/rad), so that the tubes only break ties (see
+/// the crate docs, "Readings of the thesis").
+pub const DEFAULT_TUBE_STIFFNESS: f64 = 0.05;
 
 /// Handedness of a module (section 2.1): the direction the top plate turns when collapsed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -156,8 +156,10 @@ fn circle_spec(chirality: Chirality, top_frame: TopFrame, radius: f64, height: f
     }
 }
 
+/// A point of a module description: finite and within 1 m of the origin per coordinate.
 fn vec3(name: &'static str, p: [f64; 3]) -> Result<Vector3<f64>> {
-    Ok(Vector3::new(finite(name, p[0])?, finite(name, p[1])?, finite(name, p[2])?))
+    let c = |v: f64| finite(name, v).and_then(|v| bounded_length(name, v));
+    Ok(Vector3::new(c(p[0])?, c(p[1])?, c(p[2])?))
 }
 
 impl ModuleGeometry {
@@ -191,9 +193,17 @@ impl ModuleGeometry {
             finite("rest_rotation_xyz", r)?;
         }
         let rest_translation = vec3("rest_translation", spec.rest_translation)?;
-        let plate_offset = non_negative("plate_offset", spec.plate_offset)?;
-        let plate_circumradius = positive("plate_circumradius", spec.plate_circumradius)?;
+        let plate_offset = bounded_length("plate_offset", non_negative("plate_offset", spec.plate_offset)?)?;
+        let plate_circumradius =
+            bounded_length("plate_circumradius", positive("plate_circumradius", spec.plate_circumradius)?)?;
         let tube_stiffness = non_negative("tube_stiffness", spec.tube_stiffness)?;
+        if tube_stiffness > crate::error::MAX_STIFFNESS {
+            return Err(OrigamiError::InvalidInput {
+                name: "tube_stiffness",
+                value: tube_stiffness,
+                reason: "must be at most 1000 N·m/rad",
+            });
+        }
         let rest_pose = Pose::from_euler_xyz(spec.rest_rotation_xyz, rest_translation);
         let area = |p: &[Vector3<f64>; 3]| (p[1] - p[0]).cross(&(p[2] - p[0])).norm() / 2.0;
         let scale = (bottom[1] - bottom[0]).norm().max(1e-9);

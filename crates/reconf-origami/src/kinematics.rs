@@ -100,6 +100,105 @@ impl ModuleGeometry {
         self.solve_shape(diagonals, guess).map(|(shape, _, _)| shape)
     }
 
+    /// [`Self::try_shape`] along the straight path from `from` (a solved shape) to
+    /// `diagonals`, in as many substeps (up to 64) as the kinematics needs to stay on the
+    /// branch of `from`: a cold solve from rest reaches a deeply folded shape this way, and
+    /// a single Newton solve from far away cannot jump to another branch.
+    pub fn track_shape(&self, diagonals: &[f64; 3], from: &ModuleShape) -> Result<ModuleShape> {
+        let start = from.diagonals;
+        let longest =
+            (0..3).map(|i| (diagonals[i] - start[i]).abs() / self.diagonal_rest_lengths()[i]).fold(0.0, f64::max);
+        // A short move (under a twentieth of a rest length) is trusted directly.
+        if longest <= 0.05 {
+            let direct = self.try_shape(diagonals, from);
+            if direct.is_ok() {
+                return direct;
+            }
+        }
+        let mut steps = ((longest / 0.05).ceil() as usize).clamp(2, 64);
+        loop {
+            let mut shape = *from;
+            let mut ok = true;
+            for k in 1..=steps {
+                let t = k as f64 / steps as f64;
+                let b = [0, 1, 2].map(|i| start[i] + t * (diagonals[i] - start[i]));
+                let b = if k == steps { *diagonals } else { b };
+                match self.try_shape(&b, &shape) {
+                    Ok(s) => shape = s,
+                    Err(_) => {
+                        ok = false;
+                        break;
+                    }
+                }
+            }
+            if ok {
+                return Ok(shape);
+            }
+            if steps >= 64 {
+                return self.try_shape(diagonals, from);
+            }
+            steps *= 2;
+        }
+    }
+
+    /// The fold limit of the three-tendon model, as a fraction of the rest lengths: the
+    /// smallest `x` such that every shape with all three diagonals in `[x b_ini, b_ini]` has a
+    /// pose on the rest branch (checked on a grid of the box's faces, reached from rest).
+    /// Below it a facet counts as closed. Slightly above the facet's own limit
+    /// `|a - l| / b_ini` (the triangle degenerates there), because the top triangle cannot
+    /// follow every diagonal that far at once: for `table21` the collapse with all three
+    /// diagonals equal loses its pose at 1.19 mm of 52.75, a single diagonal at 0.61 mm.
+    pub fn fold_limit(&self) -> f64 {
+        let b_ini = *self.diagonal_rest_lengths();
+        let facet = (0..3).map(|i| self.diagonal_length_range(i).0 / b_ini[i]).fold(1e-3, f64::max) * 1.0001;
+        let rest = self.rest_shape();
+        let at = |x: [f64; 3], from: &ModuleShape| -> Option<ModuleShape> {
+            let b = [0, 1, 2].map(|i| x[i] * b_ini[i]);
+            self.track_shape(&b, from).ok()
+        };
+        // The symmetric collapse first (the hardest direction in the presets).
+        let (mut lo, mut hi) = (facet, 1.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if at([mid; 3], &rest).is_some() { hi = mid } else { lo = mid }
+        }
+        let mut x = (hi * 1.02).max(facet);
+        'candidate: for _ in 0..30 {
+            if x >= 0.5 {
+                return 0.5;
+            }
+            // Faces x_i = x, other two on a grid crowded towards the fold, each row reached
+            // from the previous point (continuation along the grid lines).
+            let grid = |k: usize| x + (1.0 - x) * (k as f64 / 12.0).powi(2);
+            for face in 0..3 {
+                let (u, v) = ((face + 1) % 3, (face + 2) % 3);
+                let mut row_start = rest;
+                for a in 0..=12 {
+                    let mut p = [1.0; 3];
+                    p[face] = x;
+                    p[u] = grid(12 - a);
+                    p[v] = 1.0;
+                    let Some(s) = at(p, &row_start) else {
+                        x *= 1.05;
+                        continue 'candidate;
+                    };
+                    row_start = s;
+                    let mut prev = s;
+                    for c in 1..=12 {
+                        p[v] = grid(12 - c);
+                        let Some(s) = at(p, &prev) else {
+                            x *= 1.05;
+                            continue 'candidate;
+                        };
+                        prev = s;
+                    }
+                }
+            }
+            return x;
+        }
+        x
+    }
+
     /// [`Self::try_shape`] and [`Self::joint_jacobians`] in one pass (the circles and the
     /// final sines and cosines are shared): `None` where either fails.
     pub(crate) fn try_shape_jacobians(

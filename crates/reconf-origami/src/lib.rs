@@ -13,7 +13,7 @@
 //! | --- | --- | --- |
 //! | lengths, positions, diagonals `B`, displacements `D` | m | mm (`*_mm`) |
 //! | angles (Euler, `gamma`, `theta`, `sigma`) | rad | rad (`*_rad`) as in Table 2.1 |
-//! | SVJ and tube stiffness | N·m/rad | N·m/rad (`k_tube_nm_per_rad`), CLI `--stiffness` in N·mm/rad |
+//! | SVJ and tube stiffness | N·m/rad | N·m/rad everywhere (`--stiffness`, `k_tube_nm_per_rad`, Python) |
 //! | energy | J | J (`energy_j`) |
 //! | tendon tension | N | N |
 //!
@@ -88,6 +88,25 @@
 //!    its row is inactive or every diagonal on its side is straight.
 //! 9. **Plates not passing through each other** are the six clearances of
 //!    [`ModuleGeometry::plate_clearances`] as SQP inequality constraints (three tendons).
+//! 10. **Fold limit (three tendons).** The thesis bounds each diagonal only by its rest
+//!     length. Below that a diagonal can fold until its facet triangle degenerates
+//!     (`|a - l|`, 0.58 mm for `table21`), but the top triangle cannot follow every
+//!     combination that far: a single diagonal loses its pose at 0.61 mm, all three together
+//!     at 1.19 mm. The three-tendon model therefore folds a diagonal no further than its
+//!     module's [`ModuleGeometry::fold_limit`] (1.216 mm for `table21`, 2.3 % of the rest
+//!     length), the smallest length at which every combination of the three diagonals has a
+//!     pose. Then every point of the box of diagonal lengths is a shape, [`ThreeTendonSolver::reach`]
+//!     (all diagonals of a side at that limit) is reachable, and a diagonal at the limit is a
+//!     closed facet. This is 0.6 mm (1.2 %) less of reach per module than the facet's own limit.
+//! 11. **A tendon that cannot pull further** stops where the structure stops it, as the real
+//!     motor stalls: the result is the equilibrium at the displacement reached
+//!     ([`ThreeTendonSolution::achieved`], [`CentralSolution::displacement`]) with the reason
+//!     ([`Blocked`]): every facet on its side closed, plates in contact that the pull would
+//!     push through, or the end of the kinematic or equilibrium branch. Its tension is the one
+//!     at that point (the multiplier of the last equilibrium before the barrier). Only
+//!     displacements beyond the static reach are errors.
+//! 12. **Central-tendon tension** is `dE/dDelta` (positive for a pull), the multiplier of the
+//!     displacement equality.
 //!
 //! # Solvers
 //!
@@ -108,6 +127,18 @@
 //! [`SolverSettings::kkt_tolerance`], taut tendons met with equality and non-negative
 //! tensions, moving diagonals inside their bounds, plates clear); otherwise clarabel's SQP
 //! solves the problem. [`Convergence::path`] says which path produced a solution.
+//!
+//! Every displacement within reach gets an answer. A three-tendon solve whose direct path
+//! fails (or whose shape jumps by more than the command's change explains) is continued from
+//! the warm start (or rest) towards the command in adaptive steps, each warm-started from the
+//! last; a tendon that cannot move further stops ([`ThreeTendonSolution::blocked`]) while the
+//! others go on; a jump that persists at the smallest step is reported as a snap
+//! ([`ThreeTendonSolution::snap`]). The SQP uses the tubes' exact gradient and a Hessian from
+//! its central differences (a Gauss-Newton model converged only linearly with stiff tubes),
+//! adds the contacts' curvature to the Lagrangian's Hessian, and accepts a residual that
+//! stalls below [`SolverSettings::acceptable_kkt_tolerance`]. [`ThreeTendonSolver::verify`]
+//! checks any solution independently by finite differences (the property tests run it on
+//! every result).
 //!
 //! Warm starts: every solver takes the previous solution's [`ModuleShape`]s, which fix both
 //! the SQP's start and the kinematic branch (the facet angles `theta`). A cold central-tendon
@@ -145,4 +176,4 @@ pub use geometry::{Chirality, ModuleGeometry, ModuleGeometrySpec, TopFrame};
 pub use kinematics::ModuleShape;
 pub use pose::Pose;
 pub use sqp::{Convergence, SolvePath, SolverSettings};
-pub use three::{Method, ThreeTendonSolution, ThreeTendonSolver};
+pub use three::{Blocked, KktCheck, Method, ThreeTendonSolution, ThreeTendonSolver};

@@ -25,6 +25,7 @@ use crate::energy::acos_squared;
 use crate::error::{OrigamiError, Result};
 use crate::geometry::ModuleGeometry;
 use crate::kinematics::ModuleShape;
+use crate::newton::{TubeRest, evaluate as evaluate_exact};
 
 /// Tuning of the SQP.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,11 +38,21 @@ pub struct SolverSettings {
     pub feasibility_tolerance: f64,
     /// Largest change of any scaled diagonal length per iteration.
     pub trust_radius: f64,
+    /// A solve whose KKT residual stalls (less than a 10 % decrease over 5 iterations) below
+    /// this threshold is accepted (at a plate contact the finite-difference constraint
+    /// Jacobians limit the attainable residual); its report carries the residual reached.
+    pub acceptable_kkt_tolerance: f64,
 }
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        Self { max_iterations: 60, kkt_tolerance: 1e-7, feasibility_tolerance: 1e-10, trust_radius: 0.25 }
+        Self {
+            max_iterations: 60,
+            kkt_tolerance: 1e-7,
+            feasibility_tolerance: 1e-10,
+            trust_radius: 0.25,
+            acceptable_kkt_tolerance: 1e-6,
+        }
     }
 }
 
@@ -84,6 +95,8 @@ pub(crate) enum TendonModel {
 
 const FD_STEP: f64 = 1e-6;
 const FD_STEP_HESSIAN: f64 = 1e-4;
+/// Step (scaled length) of the central differences of the exact tube gradient.
+const FD_STEP_TUBE_HESSIAN: f64 = 1e-5;
 
 /// Per-module evaluation.
 #[derive(Debug, Clone, Copy)]
@@ -95,6 +108,9 @@ struct BlockEval {
     delta: f64,
     delta_grad: [f64; 3],
     delta_hess: Matrix3<f64>,
+    /// Curvature of the plate clearances weighted by their multipliers (the constraint part
+    /// of the Lagrangian's Hessian at a contact), per scaled length squared, m.
+    contact_hess: Matrix3<f64>,
     clearance: [f64; 6],
     clearance_jac: [[f64; 3]; 6],
 }
@@ -109,6 +125,7 @@ impl BlockEval {
             delta: 0.0,
             delta_grad: [0.0; 3],
             delta_hess: Matrix3::zeros(),
+            contact_hess: Matrix3::zeros(),
             clearance: [0.0; 6],
             clearance_jac: [[0.0; 3]; 6],
         }
@@ -141,6 +158,9 @@ pub(crate) struct ChainSqp {
     cones: Vec<SupportedConeT<f64>>,
     solver: Option<DefaultSolver<f64>>,
     eq_multiplier: f64,
+    /// Multipliers of each module's plate rows from the last subproblem.
+    contact_multipliers: Vec<[f64; 6]>,
+    tubes: Vec<TubeRest>,
 }
 
 impl std::fmt::Debug for ChainSqp {
@@ -271,6 +291,19 @@ impl ChainSqp {
             cones,
             solver: None,
             eq_multiplier: 0.0,
+            contact_multipliers: vec![[0.0; 6]; n_modules],
+            tubes: modules.iter().map(TubeRest::new).collect(),
+        }
+    }
+
+    /// Replaces the smallest scaled length of every free diagonal (per module).
+    pub(crate) fn set_lower_bounds(&mut self, lower: &[[f64; 3]]) {
+        for (m, l) in lower.iter().enumerate() {
+            for i in 0..3 {
+                if let Some(v) = self.var_of[m][i] {
+                    self.lower[v] = l[i];
+                }
+            }
         }
     }
 
@@ -312,10 +345,14 @@ impl ChainSqp {
             }
         }
         self.eq_multiplier = 0.0;
+        for w in &mut self.contact_multipliers {
+            *w = [0.0; 6];
+        }
         evaluate_all(self, modules, stiffness, false)?;
         let mut merit_weight = 1.0;
         let mut last_kkt = f64::INFINITY;
         let mut last_violation = f64::INFINITY;
+        let mut history = [f64::INFINITY; 5];
         for iteration in 0..settings.max_iterations {
             self.assemble(modules, tendons, b_ref, f_scale, settings.trust_radius);
             let status = self.solve_qp()?;
@@ -333,6 +370,14 @@ impl ChainSqp {
             last_kkt = kkt;
             last_violation = violation;
             if kkt < settings.kkt_tolerance && violation < settings.feasibility_tolerance {
+                return Ok(self.solution(modules, stiffness, b_ref, f_scale, iteration + 1, kkt, violation));
+            }
+            history[iteration % 5] = kkt;
+            if iteration >= 5
+                && kkt < settings.acceptable_kkt_tolerance
+                && violation < settings.feasibility_tolerance
+                && kkt > 0.9 * history[(iteration + 1) % 5]
+            {
                 return Ok(self.solution(modules, stiffness, b_ref, f_scale, iteration + 1, kkt, violation));
             }
             // Merit function and line search.
@@ -371,6 +416,14 @@ impl ChainSqp {
             std::mem::swap(&mut self.x, &mut self.x_trial);
             if self.central {
                 self.eq_multiplier = self.z[0];
+            }
+            if self.plates {
+                let row0 = self.n_eq + self.n_tendon_rows;
+                for m in 0..n_modules {
+                    for c in 0..6 {
+                        self.contact_multipliers[m][c] = self.z[row0 + 6 * m + c].max(0.0);
+                    }
+                }
             }
             // Full evaluation (derivatives) at the accepted point.
             for m in 0..n_modules {
@@ -468,6 +521,10 @@ impl ChainSqp {
             let mut h = blk.hess / f_scale;
             if self.central {
                 h += blk.delta_hess * (self.eq_multiplier / b_ref);
+            }
+            if self.plates {
+                // The plate rows read `-clearance / b_ref <= 0`.
+                h -= blk.contact_hess / b_ref;
             }
             let h = project_psd(&h, 1e-9);
             for i in 0..3 {
@@ -596,7 +653,9 @@ impl ChainSqp {
         // bounds hold them (the interior-point split between a bound and the tendon row is
         // arbitrary there).
         let tensions = if self.central {
-            vec![self.z[0] * f_scale / b_ref]
+            // The row reads `delta(x) = D`; a pull (positive tension) lowers the energy's
+            // share `-T dDelta`, so the tension is minus the row's multiplier.
+            vec![-self.z[0] * f_scale / b_ref]
         } else {
             (0..3)
                 .map(|side| {
@@ -618,6 +677,10 @@ impl ChainSqp {
     }
 }
 
+fn fd_failure(diagonals: &[f64; 3]) -> OrigamiError {
+    OrigamiError::NoPose { diagonals_mm: diagonals.map(|b| b * 1e3), residual: f64::NAN, iterations: 0 }
+}
+
 fn project_psd(h: &Matrix3<f64>, floor: f64) -> Matrix3<f64> {
     let sym = (h + h.transpose()) * 0.5;
     let eig = SymmetricEigen::new(sym);
@@ -636,7 +699,11 @@ fn evaluate_all(
         let b = sqp.diagonals_of(&sqp.x, modules, m);
         let guess = sqp.blocks[m].shape;
         let free = sqp.free[m];
-        evaluate_block(&modules[m], &stiffness[m], &free, &b, &guess, delta_hessian, &mut sqp.blocks[m])?;
+        let tubes = &sqp.tubes[m];
+        let weights = &sqp.contact_multipliers[m];
+        let out = &mut sqp.blocks[m];
+        let gn = sqp.central;
+        evaluate_block(&modules[m], tubes, &stiffness[m], &free, &b, &guess, delta_hessian, gn, weights, out)?;
     }
     let mut grad = std::mem::take(&mut sqp.grad);
     for m in 0..modules.len() {
@@ -653,18 +720,26 @@ fn evaluate_all(
 #[allow(clippy::too_many_arguments)]
 fn evaluate_block(
     geometry: &ModuleGeometry,
+    tubes: &TubeRest,
     stiffness: &[f64; 3],
     free: &[bool; 3],
     diagonals: &[f64; 3],
     guess: &ModuleShape,
     delta_hessian: bool,
+    gauss_newton: bool,
+    contact_weights: &[f64; 6],
     out: &mut BlockEval,
 ) -> Result<()> {
     let rest = geometry.diagonal_rest_lengths();
     let shape = geometry.try_shape(diagonals, guess)?;
-    let rot = geometry.tube_rotations(&shape);
     let k_t = geometry.tube_stiffness();
+    let rot = geometry.tube_rotations(&shape);
     let mut energy = 0.5 * k_t * rot.iter().map(|r| r.norm_squared()).sum::<f64>();
+    // Central tendon: the tube term by finite differences of the 12 rotations and a
+    // Gauss-Newton Hessian (kept: its sweep ends where this SQP stops converging, which
+    // matches where the symmetric collapse stops being a minimum, section 2.3's table).
+    // Three tendons: exact gradient and Hessian (below).
+    let mut jr = [[Vector3::zeros(); 12]; 3];
     let mut grad = [0.0; 3];
     let mut hess = Matrix3::zeros();
     for i in 0..3 {
@@ -677,7 +752,6 @@ fn evaluate_block(
     }
     let delta = geometry.central_tendon_displacement(&shape);
     let clearance = geometry.plate_clearances(&shape);
-    let mut jr = [[Vector3::zeros(); 12]; 3];
     let mut delta_grad = [0.0; 3];
     let mut clearance_jac = [[0.0; 3]; 6];
     let mut delta_plus = [0.0; 3];
@@ -692,9 +766,11 @@ fn evaluate_block(
         bm[i] -= FD_STEP * rest[i];
         let sp = geometry.try_shape(&bp, &shape)?;
         let sm = geometry.try_shape(&bm, &shape)?;
-        let (rp, rm) = (geometry.tube_rotations(&sp), geometry.tube_rotations(&sm));
-        for t in 0..12 {
-            jr[i][t] = (rp[t] - rm[t]) / (2.0 * FD_STEP);
+        if gauss_newton && k_t > 0.0 {
+            let (rp, rm) = (geometry.tube_rotations(&sp), geometry.tube_rotations(&sm));
+            for t in 0..12 {
+                jr[i][t] = (rp[t] - rm[t]) / (2.0 * FD_STEP);
+            }
         }
         let (dp, dm) = (geometry.central_tendon_displacement(&sp), geometry.central_tendon_displacement(&sm));
         delta_grad[i] = (dp - dm) / (2.0 * FD_STEP);
@@ -711,7 +787,7 @@ fn evaluate_block(
             delta_minus[i] = geometry.central_tendon_displacement(&geometry.try_shape(&bm, &shape)?);
         }
     }
-    if k_t > 0.0 {
+    if gauss_newton && k_t > 0.0 {
         for i in 0..3 {
             for k in 0..3 {
                 if free[i] && free[k] {
@@ -721,6 +797,36 @@ fn evaluate_block(
             }
             if free[i] {
                 grad[i] += k_t * (0..12).map(|t| jr[i][t].dot(&rot[t])).sum::<f64>();
+            }
+        }
+    } else if k_t > 0.0 {
+        // The tube term's exact gradient (implicit function theorem through the kinematics)
+        // and its Hessian by central differences of that gradient: a Gauss-Newton model
+        // misses the curvature of the rotations and converges only linearly with stiff tubes.
+        let x = [0, 1, 2].map(|i| diagonals[i] / rest[i]);
+        let no_svj = [0.0; 3];
+        let centre = evaluate_exact(geometry, tubes, &no_svj, &x, &shape).ok_or_else(|| fd_failure(diagonals))?;
+        let mut tube_hess = Matrix3::zeros();
+        for i in 0..3 {
+            if !free[i] {
+                continue;
+            }
+            grad[i] += centre.grad[i];
+            let h = FD_STEP_TUBE_HESSIAN;
+            let (mut xp, mut xm) = (x, x);
+            xp[i] += h;
+            xm[i] -= h;
+            let ep = evaluate_exact(geometry, tubes, &no_svj, &xp, &shape).ok_or_else(|| fd_failure(diagonals))?;
+            let em = evaluate_exact(geometry, tubes, &no_svj, &xm, &shape).ok_or_else(|| fd_failure(diagonals))?;
+            for r in 0..3 {
+                tube_hess[(r, i)] = (ep.grad[r] - em.grad[r]) / (2.0 * h);
+            }
+        }
+        for i in 0..3 {
+            for k in 0..3 {
+                if free[i] && free[k] {
+                    hess[(i, k)] += 0.5 * (tube_hess[(i, k)] + tube_hess[(k, i)]);
+                }
             }
         }
     }
@@ -748,6 +854,41 @@ fn evaluate_block(
             }
         }
     }
-    *out = BlockEval { shape, energy, grad, hess, delta, delta_grad, delta_hess, clearance, clearance_jac };
+    // At a contact the clearances' curvature enters the Lagrangian's Hessian; without it the
+    // SQP slides along a curved contact only linearly.
+    let mut contact_hess = Matrix3::zeros();
+    if contact_weights.iter().any(|w| *w > 0.0) {
+        let h2 = FD_STEP_HESSIAN;
+        let phi = |di: Option<(usize, f64)>, dk: Option<(usize, f64)>| -> Result<f64> {
+            let mut b = *diagonals;
+            for (i, sgn) in [di, dk].into_iter().flatten() {
+                b[i] += sgn * h2 * rest[i];
+            }
+            let c = geometry.plate_clearances(&geometry.try_shape(&b, &shape)?);
+            Ok((0..6).map(|r| contact_weights[r] * c[r]).sum())
+        };
+        let centre: f64 = (0..6).map(|r| contact_weights[r] * clearance[r]).sum();
+        for i in 0..3 {
+            if !free[i] {
+                continue;
+            }
+            let v = (phi(Some((i, 1.0)), None)? - 2.0 * centre + phi(Some((i, -1.0)), None)?) / (h2 * h2);
+            contact_hess[(i, i)] = v;
+            for k in (i + 1)..3 {
+                if !free[k] {
+                    continue;
+                }
+                let v = (phi(Some((i, 1.0)), Some((k, 1.0)))?
+                    - phi(Some((i, 1.0)), Some((k, -1.0)))?
+                    - phi(Some((i, -1.0)), Some((k, 1.0)))?
+                    + phi(Some((i, -1.0)), Some((k, -1.0)))?)
+                    / (4.0 * h2 * h2);
+                contact_hess[(i, k)] = v;
+                contact_hess[(k, i)] = v;
+            }
+        }
+    }
+    *out =
+        BlockEval { shape, energy, grad, hess, delta, delta_grad, delta_hess, contact_hess, clearance, clearance_jac };
     Ok(())
 }

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::chain::{ModuleResult, compose_chain, compose_chain_into, end_effector};
 use crate::energy::acos_squared;
-use crate::error::{OrigamiError, Result, finite, positive};
+use crate::error::{OrigamiError, Result, finite};
 use crate::geometry::{MM, ModuleGeometry};
 use crate::kinematics::ModuleShape;
 use crate::newton::{NewtonWork, Problem, TubeRest};
@@ -30,12 +30,71 @@ pub struct ThreeTendonSolution {
     pub tensions: [f64; 3],
     /// Which tendons carry no tension.
     pub slack: [bool; 3],
+    /// The displacement each tendon reached, m: the commanded one unless the tendon is
+    /// [`Self::blocked`], then less.
+    pub achieved: [f64; 3],
+    /// Per tendon: `None`, or why it stopped short of its command (the structure stalls the
+    /// motor there; [`Self::tensions`] are the tensions at that point).
+    pub blocked: [Option<Blocked>; 3],
+    /// The shape jumped from the warm start by more than the command's change explains: a
+    /// change of the active set that is not continuous (only reported on warm solves).
+    pub snap: bool,
     /// Solver report.
     pub convergence: Convergence,
     /// Which method produced it.
     pub method: Method,
     #[serde(skip)]
     pub(crate) shapes: Vec<ModuleShape>,
+}
+
+/// Result of [`ThreeTendonSolver::verify`]: residuals relative to the force scale
+/// (`max(4 k / b_ini, tensions)`) and the rest lengths.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct KktCheck {
+    /// Largest violation of stationarity (a moving diagonal's marginal energy against its
+    /// tendon's tension; a straight or folded one's bound multiplier of the wrong sign).
+    pub stationarity: f64,
+    /// Largest violation of a tendon row, a bound or a plate clearance.
+    pub feasibility: f64,
+    /// A taut tendon off its row, or a negative tension.
+    pub complementarity: f64,
+    /// Modules in plate contact (not part of the stationarity test).
+    pub contact_modules: usize,
+    /// Where the largest stationarity violation is: (module, diagonal), 0-based.
+    pub worst: Option<(usize, usize)>,
+}
+
+impl KktCheck {
+    fn note(&mut self, violation: f64, module: usize, diagonal: usize) {
+        if violation > self.stationarity {
+            self.stationarity = violation;
+            self.worst = Some((module, diagonal));
+        }
+    }
+}
+
+/// Why a tendon stopped short of its commanded displacement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Blocked {
+    /// Every diagonal on the tendon's side is folded to its fold limit.
+    FacetClosed,
+    /// A plate touches the other plate of its module, and pulling further would push it
+    /// through.
+    PlateContact,
+    /// The kinematic branch ends (no pose for a further pull) or the equilibrium is lost.
+    BranchEnd,
+}
+
+impl Blocked {
+    /// The interface name (`"facet_closed"`, `"plate_contact"`, `"branch_end"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Blocked::FacetClosed => "facet_closed",
+            Blocked::PlateContact => "plate_contact",
+            Blocked::BranchEnd => "branch_end",
+        }
+    }
 }
 
 impl ThreeTendonSolution {
@@ -48,6 +107,9 @@ impl ThreeTendonSolution {
             energy: 0.0,
             tensions: [0.0; 3],
             slack: [true; 3],
+            achieved: [0.0; 3],
+            blocked: [None; 3],
+            snap: false,
             convergence: Convergence::default(),
             method: Method::Auto,
             shapes: Vec::new(),
@@ -100,10 +162,27 @@ pub struct ThreeTendonSolver {
     rest_shapes: Vec<ModuleShape>,
     guesses: Vec<ModuleShape>,
     newton: NewtonWork,
+    /// The start of the current solve (warm shapes or rest) and its displacements.
+    from_shapes: Vec<ModuleShape>,
+    from_d: [f64; 3],
 }
 
 /// Tension below which a tendon counts as slack (N).
 pub const SLACK_TENSION: f64 = 1e-9;
+
+/// Plate clearance below which plates count as touching (m): the SQP meets a contact to
+/// its interior-point tolerance, a few nanometres.
+pub const CONTACT_DISTANCE: f64 = 1e-6;
+
+/// A warm solve whose diagonals move by more than `JUMP_FACTOR` times the change of the
+/// command plus `JUMP_FLOOR` (m) is checked by continuation (see
+/// [`ThreeTendonSolution::snap`]).
+pub const JUMP_FACTOR: f64 = 5.0;
+/// See [`JUMP_FACTOR`].
+pub const JUMP_FLOOR: f64 = 1.0 * MM;
+
+/// Smallest continuation step, as a fraction of the way to the command.
+const MIN_STEP: f64 = 1e-7;
 
 impl ThreeTendonSolver {
     /// A solver for the chain `modules` (bottom to top, at least one).
@@ -112,10 +191,20 @@ impl ThreeTendonSolver {
             return Err(OrigamiError::WrongLength { name: "modules", got: 0, expected: 1 });
         }
         let free = vec![[true; 3]; modules.len()];
-        let sqp = ChainSqp::new(&modules, &free, false, true);
-        let sqp_free = ChainSqp::new(&modules, &free, false, false);
-        let lower: Vec<[f64; 3]> =
-            (0..modules.len()).map(|m| [0, 1, 2].map(|i| sqp.lower_bound(m, i).unwrap_or(0.0))).collect();
+        let mut sqp = ChainSqp::new(&modules, &free, false, true);
+        let mut sqp_free = ChainSqp::new(&modules, &free, false, false);
+        // Every diagonal folds no further than its module's fold limit, so that every point
+        // of the box of diagonal lengths has a pose (identical modules share the search).
+        let mut lower: Vec<[f64; 3]> = Vec::with_capacity(modules.len());
+        for (m, g) in modules.iter().enumerate() {
+            let x = match modules[..m].iter().position(|h| h == g) {
+                Some(k) => lower[k][0],
+                None => g.fold_limit(),
+            };
+            lower.push([x; 3]);
+        }
+        sqp.set_lower_bounds(&lower);
+        sqp_free.set_lower_bounds(&lower);
         let lower_slope = lower.iter().map(|l| l.map(|x| -acos_squared(x).1)).collect();
         let n = modules.len();
         // The tendon rows are linear and the bounds keep the kinematics closed, so no trust
@@ -126,6 +215,8 @@ impl ThreeTendonSolver {
             tubes: modules.iter().map(TubeRest::new).collect(),
             guesses: rest_shapes.clone(),
             newton: NewtonWork::new(n, &rest_shapes),
+            from_shapes: Vec::with_capacity(n),
+            from_d: [0.0; 3],
             rest_shapes,
             modules,
             sqp_free,
@@ -177,7 +268,7 @@ impl ThreeTendonSolver {
             return Err(OrigamiError::WrongLength { name: "stiffness", got: stiffness.len(), expected: 3 * n });
         }
         for s in stiffness {
-            positive("stiffness", *s)?;
+            crate::error::stiffness("stiffness", *s)?;
         }
         let reach = self.reach();
         for (i, d) in displacements.iter().enumerate() {
@@ -193,9 +284,15 @@ impl ThreeTendonSolver {
     }
 
     /// Like [`Self::solve`] but writes into `out`, warm-starting from `out`'s shapes when
-    /// `warm` is set and they fit. The separable path ([`Method::Separable`], or
-    /// [`Method::Auto`] without tube stiffness) allocates nothing once `out` has been filled
-    /// for this chain: the RL environment's step.
+    /// `warm` is set and they fit (the tendons start where those shapes put them). The
+    /// separable path ([`Method::Separable`], or [`Method::Auto`] without tube stiffness) and
+    /// the fast path allocate nothing once `out` has been filled for this chain: the RL
+    /// environment's step.
+    ///
+    /// Every displacement within [`Self::reach`] gets a shape. When the direct solve fails,
+    /// the tendons are moved from where they are towards the command in adaptive steps, each
+    /// warm-started from the last; a tendon that cannot move further stops there and is
+    /// reported in [`ThreeTendonSolution::blocked`].
     pub fn solve_into(
         &mut self,
         stiffness: &[f64],
@@ -207,18 +304,220 @@ impl ThreeTendonSolver {
         self.check(stiffness, &displacements)?;
         let n = self.modules.len();
         let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
-        let separable = match method {
-            Method::Separable => true,
-            Method::Sqp | Method::Newton => false,
-            Method::Auto => no_tubes,
-        };
-        if separable && !no_tubes && method == Method::Separable {
+        if method == Method::Separable && !no_tubes {
             return Err(OrigamiError::InvalidInput {
                 name: "method",
                 value: 0.0,
                 reason: "the separable solution needs zero tube stiffness",
             });
         }
+        let warm_ok = warm && out.shapes.len() == n;
+        // Where the tendons start: the warm solution's achieved displacements, or rest.
+        // (A shape's own tendon displacements: how much each side is shortened.)
+        self.from_shapes.clear();
+        if warm_ok {
+            self.from_shapes.extend_from_slice(&out.shapes);
+        } else {
+            self.from_shapes.extend_from_slice(&self.rest_shapes);
+        }
+        self.from_d = [0, 1, 2].map(|i| {
+            self.modules
+                .iter()
+                .zip(&self.from_shapes)
+                .map(|(g, s)| g.diagonal_rest_lengths()[i] - s.diagonals[i])
+                .sum::<f64>()
+                .max(0.0)
+        });
+        let direct = self.solve_direct(&displacements, warm_ok, method, out);
+        match direct {
+            Ok(()) => {
+                out.achieved = displacements;
+                out.blocked = [None; 3];
+                out.snap = false;
+                if warm_ok && self.jumped(out, &displacements) {
+                    // Follow the branch from the warm start instead: either the continuous
+                    // solution, or a jump that persists at any step size (a snap).
+                    return self.continue_to(&displacements, method, out, true);
+                }
+                Ok(())
+            }
+            Err(OrigamiError::NotConverged { .. } | OrigamiError::NoPose { .. }) => {
+                self.continue_to(&displacements, method, out, false)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Whether `out` moved from the start shapes by more than the command's change explains.
+    fn jumped(&self, out: &ThreeTendonSolution, target: &[f64; 3]) -> bool {
+        let command = (0..3).map(|i| (target[i].max(0.0) - self.from_d[i]).abs()).fold(0.0, f64::max);
+        let mut moved: f64 = 0.0;
+        for (a, b) in out.shapes.iter().zip(&self.from_shapes) {
+            for i in 0..3 {
+                moved = moved.max((a.diagonals[i] - b.diagonals[i]).abs());
+            }
+        }
+        moved > JUMP_FACTOR * command + JUMP_FLOOR
+    }
+
+    /// The continuation behind [`Self::solve_into`]: from `self.from_shapes` at
+    /// `self.from_d` towards `target`, in adaptive steps; tendons that cannot move further
+    /// stop (blocked), the others go on. `check_snap`: the direct solve succeeded but jumped.
+    fn continue_to(
+        &mut self,
+        target: &[f64; 3],
+        method: Method,
+        out: &mut ThreeTendonSolution,
+        check_snap: bool,
+    ) -> Result<()> {
+        let goal_command = target.map(|d| d.max(0.0));
+        let reach = self.reach();
+        let mut good = ThreeTendonSolution::empty();
+        good.shapes = self.from_shapes.clone();
+        let mut trial = ThreeTendonSolution::empty();
+        let mut current = self.from_d;
+        let mut goal = goal_command;
+        let mut blocked: [Option<Blocked>; 3] = [None; 3];
+        let mut snap = false;
+        let mut have_good = false;
+        for _round in 0..4 {
+            let start = current;
+            let mut t = 0.0;
+            let mut step: f64 = 0.125;
+            while t < 1.0 {
+                let t_try = (t + step).min(1.0);
+                let d_try = [0, 1, 2].map(|i| start[i] + t_try * (goal[i] - start[i]));
+                trial.shapes.clone_from(&good.shapes);
+                match self.solve_direct(&d_try, true, method, &mut trial) {
+                    Ok(()) => {
+                        // A jump of the shape over a short step: a snap if it stays at the
+                        // smallest step, else take a shorter step.
+                        let dd = (0..3).map(|i| (d_try[i] - current[i]).abs()).fold(0.0, f64::max);
+                        let moved = trial
+                            .shapes
+                            .iter()
+                            .zip(&good.shapes)
+                            .flat_map(|(a, b)| (0..3).map(move |i| (a.diagonals[i] - b.diagonals[i]).abs()))
+                            .fold(0.0, f64::max);
+                        if moved > JUMP_FACTOR * dd + JUMP_FLOOR && step > MIN_STEP {
+                            step *= 0.25;
+                            continue;
+                        }
+                        if moved > JUMP_FACTOR * dd + JUMP_FLOOR {
+                            snap = true;
+                        }
+                        std::mem::swap(&mut good, &mut trial);
+                        have_good = true;
+                        current = d_try;
+                        t = t_try;
+                        step = (step * 2.0).min(0.25);
+                    }
+                    Err(OrigamiError::NotConverged { .. } | OrigamiError::NoPose { .. }) => {
+                        step *= 0.5;
+                        if step < MIN_STEP {
+                            break;
+                        }
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+            if t >= 1.0 {
+                break;
+            }
+            // Stopped at `current`: which of the moving tendons can still move on its own?
+            if !have_good {
+                // Nothing solved yet: the start itself (the previous solution, or rest).
+                let start_shapes = good.shapes.clone();
+                self.finish_from_shapes(&start_shapes, &current, &mut good);
+                have_good = true;
+            }
+            let mut any_free = false;
+            for i in 0..3 {
+                if blocked[i].is_some() || goal[i] <= current[i] + 1e-12 {
+                    continue;
+                }
+                let mut probe = current;
+                probe[i] += (1e-4 * reach[i]).min(goal[i] - current[i]);
+                trial.shapes.clone_from(&good.shapes);
+                if self.solve_direct(&probe, true, method, &mut trial).is_ok() {
+                    any_free = true;
+                } else {
+                    blocked[i] = Some(self.block_reason(&good, i));
+                    goal[i] = current[i];
+                }
+            }
+            if !any_free {
+                // Every moving tendon stalls: report the structure's state at `current`.
+                for i in 0..3 {
+                    if goal[i] > current[i] + 1e-12 && blocked[i].is_none() {
+                        blocked[i] = Some(self.block_reason(&good, i));
+                    }
+                }
+                break;
+            }
+        }
+        if !have_good {
+            let start_shapes = good.shapes.clone();
+            self.finish_from_shapes(&start_shapes, &current, &mut good);
+        }
+        *out = good;
+        for i in 0..3 {
+            if current[i] >= goal_command[i] - 1e-12 {
+                blocked[i] = None;
+            }
+            out.achieved[i] = if blocked[i].is_some() { current[i] } else { target[i] };
+        }
+        out.blocked = blocked;
+        out.snap = snap;
+        let _ = check_snap;
+        Ok(())
+    }
+
+    /// A solution record for shapes that are already an equilibrium at `d` (the previous
+    /// solution, or rest): re-solved from themselves, which returns them.
+    fn finish_from_shapes(&mut self, shapes: &[ModuleShape], d: &[f64; 3], out: &mut ThreeTendonSolution) {
+        out.shapes = shapes.to_vec();
+        if self.solve_direct(d, true, Method::Auto, out).is_err() {
+            // Keep the shapes; the energy and pose follow from them.
+            let energy = (0..shapes.len())
+                .map(|m| crate::energy::module_energy(&self.modules[m], &self.stiff[m], &shapes[m]))
+                .sum();
+            *out = self.package(shapes.to_vec(), energy, [0.0; 3], Convergence::default(), Method::Sqp);
+        }
+    }
+
+    /// Why tendon `side` cannot move further from the solution `sol`.
+    fn block_reason(&self, sol: &ThreeTendonSolution, side: usize) -> Blocked {
+        let folded = sol.shapes.iter().enumerate().all(|(m, s)| {
+            s.diagonals[side] <= self.lower[m][side] * self.modules[m].diagonal_rest_lengths()[side] * (1.0 + 1e-6)
+        });
+        if folded {
+            return Blocked::FacetClosed;
+        }
+        let contact = sol
+            .shapes
+            .iter()
+            .zip(&self.modules)
+            .any(|(s, g)| g.plate_clearances(s).iter().any(|c| *c < CONTACT_DISTANCE));
+        if contact { Blocked::PlateContact } else { Blocked::BranchEnd }
+    }
+
+    /// One solve without continuation: the separable path, the fast path, the SQP.
+    fn solve_direct(
+        &mut self,
+        displacements: &[f64; 3],
+        warm: bool,
+        method: Method,
+        out: &mut ThreeTendonSolution,
+    ) -> Result<()> {
+        let displacements = *displacements;
+        let n = self.modules.len();
+        let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
+        let separable = match method {
+            Method::Separable => true,
+            Method::Sqp | Method::Newton => false,
+            Method::Auto => no_tubes,
+        };
         if separable {
             let warm_ok = warm && out.shapes.len() == n;
             let (tensions, conv) = self.separable_lengths(&displacements);
@@ -229,7 +528,7 @@ impl ThreeTendonSolver {
             let mut energy = 0.0;
             let mut clear = true;
             for m in 0..n {
-                let shape = self.modules[m].try_shape(&self.diag[m], &out.shapes[m])?;
+                let shape = self.modules[m].track_shape(&self.diag[m], &out.shapes[m])?;
                 energy += crate::energy::module_energy(&self.modules[m], &self.stiff[m], &shape);
                 clear &= self.modules[m].plate_clearances(&shape).iter().all(|c| *c >= -1e-12);
                 out.shapes[m] = shape;
@@ -270,7 +569,12 @@ impl ThreeTendonSolver {
         for m in 0..n {
             let b_ini = self.modules[m].diagonal_rest_lengths();
             self.newton.x[m] = [0, 1, 2].map(|i| self.diag[m][i] / b_ini[i]);
-            self.guesses[m] = if warm_ok { out.shapes[m] } else { self.rest_shapes[m] };
+            // The branch: the warm shape, or (cold) the separable shape reached from rest.
+            let from = if warm_ok { out.shapes[m] } else { self.rest_shapes[m] };
+            match self.modules[m].track_shape(&self.diag[m], &from) {
+                Ok(s) => self.guesses[m] = s,
+                Err(_) => return false,
+            }
         }
         let problem = Problem {
             modules: &self.modules,
@@ -279,7 +583,7 @@ impl ThreeTendonSolver {
             lower: &self.lower,
             rest_shapes: &self.rest_shapes,
             guesses: &self.guesses,
-            warm: warm_ok,
+            warm: true,
             displacements: *displacements,
             kkt_tolerance: self.settings.kkt_tolerance,
         };
@@ -325,6 +629,87 @@ impl ThreeTendonSolver {
         true
     }
 
+    /// An independent check of a solution's first-order optimality for the problem it
+    /// solved (the achieved displacements): the energy's derivatives by central finite
+    /// differences through the kinematics (not the solver's own gradients), against the
+    /// reported tensions. Modules whose plates touch carry an unknown contact reaction and are
+    /// left out of the stationarity test (counted in [`KktCheck::contact_modules`]).
+    pub fn verify(&self, stiffness: &[f64], sol: &ThreeTendonSolution) -> Result<KktCheck> {
+        let n = self.modules.len();
+        if stiffness.len() != 3 * n || sol.shapes.len() != n {
+            return Err(OrigamiError::WrongLength { name: "stiffness", got: stiffness.len(), expected: 3 * n });
+        }
+        let energy_of = |m: usize, b: &[f64; 3]| -> Result<f64> {
+            let shape = self.modules[m].try_shape(b, &sol.shapes[m])?;
+            let k = [stiffness[3 * m], stiffness[3 * m + 1], stiffness[3 * m + 2]];
+            Ok(crate::energy::module_energy(&self.modules[m], &k, &shape))
+        };
+        let mut check = KktCheck::default();
+        let scale = (0..n)
+            .flat_map(|m| (0..3).map(move |i| (m, i)))
+            .map(|(m, i)| 4.0 * stiffness[3 * m + i] / self.modules[m].diagonal_rest_lengths()[i])
+            .fold(0.0_f64, f64::max)
+            .max(sol.tensions.iter().fold(0.0_f64, |a, t| a.max(*t)));
+        for side in 0..3 {
+            let rest: f64 = self.modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum();
+            let used: f64 = sol.shapes.iter().map(|s| s.diagonals[side]).sum();
+            let limit = rest - sol.achieved[side];
+            let b_ref = rest / n as f64;
+            check.feasibility = check.feasibility.max((used - limit).max(0.0) / b_ref);
+            if sol.tensions[side] < 0.0 {
+                check.complementarity = check.complementarity.max(-sol.tensions[side] / scale);
+            }
+            if sol.tensions[side] > SLACK_TENSION {
+                check.complementarity = check.complementarity.max((limit - used).abs() / b_ref);
+            }
+        }
+        for (m, g) in self.modules.iter().enumerate() {
+            let shape = &sol.shapes[m];
+            let clear = g.plate_clearances(shape).iter().fold(f64::INFINITY, |a, c| a.min(*c));
+            let b_ini = g.diagonal_rest_lengths();
+            check.feasibility = check.feasibility.max((-clear).max(0.0) / b_ini[0]);
+            for i in 0..3 {
+                let lo = self.lower[m][i] * b_ini[i];
+                let b = shape.diagonals[i];
+                check.feasibility = check.feasibility.max(((lo - b).max(0.0) + (b - b_ini[i]).max(0.0)) / b_ini[i]);
+            }
+            if clear < CONTACT_DISTANCE {
+                check.contact_modules += 1;
+                continue;
+            }
+            let base = energy_of(m, &shape.diagonals)?;
+            let h = 1e-7 * b_ini[0];
+            for i in 0..3 {
+                let t = sol.tensions[i];
+                let b = shape.diagonals[i];
+                let mut minus = shape.diagonals;
+                minus[i] -= h;
+                let lo = self.lower[m][i] * b_ini[i];
+                // Within the stencil of a bound, or within the interior-point solver's distance
+                // from it (1e-6 of a rest length), the one-sided test applies (a moving
+                // diagonal there passes it too: its slope is minus the tension).
+                let band = (2.0 * h).max(1e-6 * b_ini[i]);
+                if b + band >= b_ini[i] {
+                    // Straight: shortening must cost at least the tension.
+                    let down = (base - energy_of(m, &minus)?) / h;
+                    check.note((down + t).max(0.0) / scale, m, i);
+                } else if b - band <= lo {
+                    let mut plus = shape.diagonals;
+                    plus[i] += h;
+                    let up = (energy_of(m, &plus)? - base) / h;
+                    // Folded: lengthening must not pay more than the tension.
+                    check.note((-(up + t)).max(0.0) / scale, m, i);
+                } else {
+                    let mut plus = shape.diagonals;
+                    plus[i] += h;
+                    let slope = (energy_of(m, &plus)? - energy_of(m, &minus)?) / (2.0 * h);
+                    check.note((slope + t).abs() / scale, m, i);
+                }
+            }
+        }
+        Ok(check)
+    }
+
     /// Minimum-energy shape for stiffness `S` (3N entries, N·m/rad) and tendon displacements
     /// `D` (m), warm-started from `warm` (a previous solution's shapes) when given.
     pub fn solve(
@@ -354,7 +739,7 @@ impl ThreeTendonSolver {
         let mut start: Vec<ModuleShape> = Vec::with_capacity(n);
         for m in 0..n {
             let guess = warm.map_or_else(|| self.modules[m].rest_shape(), |w| w[m]);
-            match self.modules[m].try_shape(&self.diag[m], &guess) {
+            match self.modules[m].track_shape(&self.diag[m], &guess) {
                 Ok(shape) => start.push(shape),
                 Err(_) => start.push(guess),
             }
@@ -393,6 +778,9 @@ impl ThreeTendonSolver {
             energy,
             tensions,
             slack: tensions.map(|t| t <= SLACK_TENSION),
+            achieved: [0.0; 3],
+            blocked: [None; 3],
+            snap: false,
             convergence,
             method,
             modules,

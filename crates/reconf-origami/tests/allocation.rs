@@ -47,7 +47,7 @@ fn separable_steps_do_not_allocate() {
         })
         .collect();
     let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
-    let s: Vec<f64> = (0..15).map(|i| 1e-3 * (0.4 + 0.13 * i as f64)).collect();
+    let s: Vec<f64> = (0..15).map(|i| 0.4 + 0.13 * i as f64).collect();
     let mut out = ThreeTendonSolution::empty();
     solver.solve_into(&s, [1.0 * MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
     let reference = solver.solve(&s, [6.0 * MM, 2.0 * MM, 0.5 * MM], None, Method::Separable).expect("reference");
@@ -74,7 +74,7 @@ fn newton_steps_do_not_allocate() {
         })
         .collect();
     let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
-    let s: Vec<f64> = (0..15).map(|i| 1e-3 * (0.4 + 0.13 * i as f64)).collect();
+    let s: Vec<f64> = (0..15).map(|i| 0.4 + 0.13 * i as f64).collect();
     let mut out = ThreeTendonSolution::empty();
     solver.solve_into(&s, [1.0 * MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
     let before = allocations();

@@ -9,7 +9,7 @@ use reconf_origami::{
 };
 
 const MM: f64 = 1e-3;
-const K: f64 = 1e-3; // N·m/rad
+const K: f64 = 1.0; // N·m/rad
 
 #[test]
 fn cw_and_ccw_modules_mirror() {
@@ -50,7 +50,11 @@ fn cw_plus_ccw_pair_collapses_without_net_rotation() {
     assert_eq!(table.len(), 64);
     let both = table.iter().find(|s| s.states[0] == 7 && s.states[1] == 7).expect("shape");
     assert!((both.pose.rotation - nalgebra::Matrix3::identity()).abs().max() < 1e-6, "{:?}", both.pose.rotation);
-    assert!(both.pose.translation.x.abs() < 1e-8 && both.pose.translation.y.abs() < 1e-8);
+    assert!(
+        both.pose.translation.x.abs() < 1e-8 && both.pose.translation.y.abs() < 1e-8,
+        "{:?}",
+        both.pose.translation
+    );
     let single = table.iter().find(|s| s.states[0] == 7 && s.states[1] == 0).expect("shape");
     assert!(single.pose.euler_xyz()[2].abs() > 1.5, "one collapsed module does rotate");
     // Along the way: the same pull on each module of the pair cancels the rotation too.
@@ -93,7 +97,7 @@ fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
 
 #[test]
 fn slack_tendons_leave_the_rest_shape() {
-    let mut solver = ThreeTendonSolver::try_new(chain(3, 5e-5)).expect("solver");
+    let mut solver = ThreeTendonSolver::try_new(chain(3, 0.05)).expect("solver");
     let s = vec![K; 9];
     let sol = solver.solve(&s, [0.0, -2.0 * MM, -0.5 * MM], None, Method::Auto).expect("solve");
     assert_eq!(sol.slack, [true; 3]);
@@ -157,7 +161,7 @@ fn sqp_solution_satisfies_kkt_by_finite_differences() {
 }
 
 fn check_kkt_by_finite_differences(method: Method, path: SolvePath, d: [f64; 3]) {
-    let modules = chain(3, 2e-4);
+    let modules = chain(3, 0.2);
     let mut solver = ThreeTendonSolver::try_new(modules.clone()).expect("solver");
     let s: Vec<f64> = (0..9).map(|i| K * (0.5 + 0.21 * i as f64)).collect();
     let sol = solver.solve(&s, d, None, method).expect("solve");
@@ -209,7 +213,7 @@ fn check_kkt_by_finite_differences(method: Method, path: SolvePath, d: [f64; 3])
 
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
-    let mut solver = ThreeTendonSolver::try_new(chain(2, 5e-5)).expect("solver");
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
     let good = vec![K; 6];
     let mut neg = good.clone();
     neg[2] = -1.0;
@@ -274,7 +278,7 @@ proptest! {
     fn three_tendon_solutions_satisfy_the_kkt_conditions(
         s in proptest::collection::vec(0.4f64..2.5, 6),
         d in proptest::collection::vec(-3.0f64..12.0, 3),
-        tube in prop_oneof![Just(0.0), Just(5e-5)],
+        tube in prop_oneof![Just(0.0), Just(0.05)],
     ) {
         let mut solver = ThreeTendonSolver::try_new(chain(2, tube)).expect("solver");
         let stiffness: Vec<f64> = s.iter().map(|v| v * K).collect();
@@ -323,7 +327,7 @@ proptest! {
 /// is too close to singular for it), and says so; either way the result is the SQP's.
 #[test]
 fn fast_path_at_a_folded_facet_agrees_with_the_sqp() {
-    let mut solver = ThreeTendonSolver::try_new(chain(2, 5e-5)).expect("solver");
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
     let s = vec![0.2 * K, K, K, 20.0 * K, K, K];
     let reach = solver.reach();
     let d = [0.55 * reach[0], 2.0 * MM, 0.0];

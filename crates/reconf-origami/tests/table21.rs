@@ -14,7 +14,7 @@ struct Row {
 
 fn check(name: &str, soft: [bool; 3], row: &Row, expect_end: SweepEnd, tol_rad: f64, tol_mm: f64) {
     let g = ModuleGeometry::table21(Chirality::Ccw);
-    let mut solver = CentralTendonSolver::try_new(vec![g], vec![SvjStates(soft)], 1e-3).expect("solver");
+    let mut solver = CentralTendonSolver::try_new(vec![g], vec![SvjStates(soft)], 1.0).expect("solver");
     let traj = solver.sweep(THESIS_STEP, None).expect("sweep");
     assert_eq!(traj.end, expect_end, "{name}");
     let last = traj.last().expect("points");
@@ -69,7 +69,7 @@ fn t_m3_collapse_three_soft() {
     // loses stability at d_z ~ 4.4 mm with phi ~ 2.125; the thesis prints phi = 2.06 at
     // d_z = 0. Tolerance: 0.07 rad on phi, d_z documented, not matched.
     let g = ModuleGeometry::table21(Chirality::Ccw);
-    let mut solver = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], 1e-3).expect("solver");
+    let mut solver = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], 1.0).expect("solver");
     let traj = solver.sweep(THESIS_STEP, None).expect("sweep");
     assert_eq!(traj.end, SweepEnd::BranchLost);
     let m = &traj.last().expect("points").modules[0];
@@ -95,7 +95,7 @@ fn t_m3_collapse_three_soft() {
 #[test]
 fn t_m4_none_soft_and_the_frame_convention() {
     let g = ModuleGeometry::table21(Chirality::Ccw);
-    let finals = final_shapes(&g, 1e-3).expect("finals");
+    let finals = final_shapes(&g, 1.0).expect("finals");
     let (_, rest, end) = &finals[0];
     assert_eq!(*end, SweepEnd::Rigid);
     let m = &rest.modules[0];

@@ -36,6 +36,15 @@ def origami_sweep(
 ) -> dict[str, Any]: ...
 def origami_enumerate(chirality: list[str], preset: str = "table21") -> dict[str, npt.NDArray[Any]]: ...
 
+def origami_solve_central(
+    soft: list[bool],
+    tendon_mm: float,
+    chirality: list[str] = ...,
+    stiffness: Optional[list[float]] = None,
+    preset: str = "table21",
+    k_tube_nm_per_rad: Optional[float] = None,
+) -> dict[str, Any]: ...
+
 class ThreeTendonChain:
     def __init__(
         self,

@@ -1,0 +1,228 @@
+//! Every command gets an answer: random walks of the tendon displacements (the RL step) and
+//! random cold solves, for N in {1, 2, 4, 5, 8}, stiffness in [0.4, 2.5] N·m/rad, with and
+//! without tube stiffness. Every result is checked independently (`ThreeTendonSolver::verify`,
+//! finite differences through the kinematics) and for continuity along the walk.
+//!
+//! The CI-sized run is `walks_and_cold_solves_always_answer`; the benchmark-sized one
+//! (100,000+ solves, the numbers in BENCHMARKS.md) is
+//! `ROBUSTNESS_EPISODES=400 cargo test --release -p reconf-origami --test robustness -- --ignored --nocapture`.
+
+use std::collections::BTreeMap;
+
+use reconf_origami::central::{CentralTendonSolver, SvjStates, THESIS_STEP};
+use reconf_origami::geometry::MM;
+use reconf_origami::{
+    Blocked, Chirality, Method, ModuleGeometry, ModuleGeometrySpec, SolvePath, ThreeTendonSolution, ThreeTendonSolver,
+    TopFrame,
+};
+
+/// splitmix64: a seeded, dependency-free uniform generator.
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
+    (0..n)
+        .map(|m| {
+            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
+            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
+            spec.tube_stiffness = tube;
+            ModuleGeometry::try_new(&spec).expect("geometry")
+        })
+        .collect()
+}
+
+#[derive(Debug, Default)]
+struct Stats {
+    solves: usize,
+    blocked: usize,
+    snaps: usize,
+    paths: BTreeMap<String, usize>,
+    worst_stationarity: f64,
+    worst_feasibility: f64,
+    /// Time in the solver alone (the checks excluded), walks and cold solves.
+    walk_seconds: f64,
+    cold_seconds: f64,
+    cold_solves: usize,
+}
+
+/// Tolerances of the independent check: relative to the force scale, 1e-4 covers the
+/// finite-difference error of the check itself near a folded facet (1e-7 of a rest length);
+/// feasibility at 1e-9 of a rest length.
+const STATIONARITY_TOL: f64 = 1e-4;
+const FEASIBILITY_TOL: f64 = 1e-9;
+
+fn accept(solver: &ThreeTendonSolver, s: &[f64], d: &[f64; 3], sol: &ThreeTendonSolution, stats: &mut Stats) {
+    stats.solves += 1;
+    *stats.paths.entry(format!("{:?}", sol.convergence.path)).or_default() += 1;
+    let check = solver.verify(s, sol).expect("verify");
+    stats.worst_stationarity = stats.worst_stationarity.max(check.stationarity);
+    stats.worst_feasibility = stats.worst_feasibility.max(check.feasibility);
+    if check.stationarity >= STATIONARITY_TOL {
+        let (m, i) = check.worst.unwrap_or((0, 0));
+        let b_ini = solver.modules()[m].diagonal_rest_lengths()[i];
+        panic!(
+            "{check:?} at S {s:?} D {d:?}: {:?}; diagonal {} / {b_ini}, tensions {:?}, clearances {:?}",
+            sol.convergence,
+            sol.diagonals[3 * m + i],
+            sol.tensions,
+            solver.modules()[m].plate_clearances(&sol.shapes()[m])
+        );
+    }
+    assert!(check.feasibility < FEASIBILITY_TOL && check.complementarity < 1e-6, "{check:?} at D {d:?}");
+    assert!(sol.convergence.kkt_residual < 1e-5, "{:?}", sol.convergence);
+    assert!(sol.energy.is_finite() && sol.end_effector.iter().all(|v| v.is_finite()));
+    for i in 0..3 {
+        if sol.blocked[i].is_some() {
+            assert!(sol.achieved[i] < d[i], "a blocked tendon stops short: {:?} vs {d:?}", sol.achieved);
+        } else {
+            assert_eq!(sol.achieved[i], d[i]);
+        }
+    }
+    stats.blocked += usize::from(sol.blocked.iter().any(Option::is_some));
+    stats.snaps += usize::from(sol.snap);
+}
+
+/// Random walks (each displacement changed by up to 3 mm per step from rest, clipped to the
+/// reach, warm-started) and random cold solves (displacements up to 120 mm).
+fn run(n: usize, tube: f64, episodes: usize, steps: usize, cold: usize, seed: u64) -> Stats {
+    let mut rng = Rng(seed);
+    let mut solver = ThreeTendonSolver::try_new(chain(n, tube)).expect("solver");
+    let reach = solver.reach();
+    let mut stats = Stats::default();
+    for _ in 0..episodes {
+        let s: Vec<f64> = (0..3 * n).map(|_| rng.uniform(0.4, 2.5)).collect();
+        let mut d = [0.0_f64; 3];
+        let mut out = ThreeTendonSolution::empty();
+        let mut warm = false;
+        let mut last_b: Vec<f64> = Vec::new();
+        let mut last_d = d;
+        for _ in 0..steps {
+            for i in 0..3 {
+                d[i] = (d[i] + rng.uniform(-3.0, 3.0) * MM).clamp(0.0, reach[i]);
+            }
+            let t0 = std::time::Instant::now();
+            solver
+                .solve_into(&s, d, warm, Method::Auto, &mut out)
+                .unwrap_or_else(|e| panic!("N = {n}, tube {tube}: {e} at S {s:?} D {d:?}"));
+            stats.walk_seconds += t0.elapsed().as_secs_f64();
+            accept(&solver, &s, &d, &out, &mut stats);
+            // Continuity: the shape moves with the command unless a snap is reported.
+            if warm && !out.snap {
+                let command = (0..3).map(|i| (d[i] - last_d[i]).abs()).fold(0.0, f64::max);
+                let moved = out.diagonals.iter().zip(&last_b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                assert!(moved <= 5.0 * command + 1.0 * MM, "jump of {moved} m for a {command} m command change");
+            }
+            last_b.clone_from(&out.diagonals);
+            last_d = d;
+            warm = true;
+        }
+    }
+    for _ in 0..cold {
+        let s: Vec<f64> = (0..3 * n).map(|_| rng.uniform(0.4, 2.5)).collect();
+        let d = [0, 1, 2].map(|i| rng.uniform(0.0, reach[i].min(120.0 * MM)));
+        let t0 = std::time::Instant::now();
+        let sol = solver
+            .solve(&s, d, None, Method::Auto)
+            .unwrap_or_else(|e| panic!("cold N = {n}, tube {tube}: {e} at S {s:?} D {d:?}"));
+        stats.cold_seconds += t0.elapsed().as_secs_f64();
+        stats.cold_solves += 1;
+        accept(&solver, &s, &d, &sol, &mut stats);
+    }
+    stats
+}
+
+#[test]
+fn walks_and_cold_solves_always_answer() {
+    for n in [1, 2, 4, 5, 8] {
+        for tube in [0.0, 0.05] {
+            let stats = run(n, tube, 6, 100, 30, 17 + n as u64);
+            assert_eq!(stats.solves, 6 * 100 + 30);
+        }
+    }
+}
+
+/// The benchmark-sized run: `ROBUSTNESS_EPISODES` episodes of 300 steps and as many cold
+/// solves per setting (default 40: 3,400 solves per setting, 34,000 in all).
+#[test]
+#[ignore = "benchmark-sized; run by hand with --release"]
+fn benchmark_sized_robustness_run() {
+    let episodes: usize = std::env::var("ROBUSTNESS_EPISODES").ok().and_then(|v| v.parse().ok()).unwrap_or(40);
+    let mut total = 0;
+    println!(
+        "| N | tube N·m/rad | solves | blocked | snaps | direct (fast path or separable) | worst stationarity | walk step µs (mean) | cold solve µs (mean) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let only: Option<usize> = std::env::var("ROBUSTNESS_N").ok().and_then(|v| v.parse().ok());
+    for n in [1, 2, 4, 5, 8].into_iter().filter(|n| only.is_none_or(|o| o == *n)) {
+        for tube in [0.0, 0.05, 0.5] {
+            let stats = run(n, tube, episodes, 300, 3 * episodes, 1000 + n as u64);
+            let direct =
+                stats.paths.get("Newton").copied().unwrap_or(0) + stats.paths.get("Separable").copied().unwrap_or(0);
+            total += stats.solves;
+            let walks = stats.solves - stats.cold_solves;
+            println!(
+                "| {n} | {tube} | {} | {} | {} | {:.2} % | {:.1e} | {:.1} | {:.0} |",
+                stats.solves,
+                stats.blocked,
+                stats.snaps,
+                100.0 * direct as f64 / stats.solves as f64,
+                stats.worst_stationarity,
+                1e6 * stats.walk_seconds / walks as f64,
+                1e6 * stats.cold_seconds / stats.cold_solves.max(1) as f64
+            );
+        }
+    }
+    println!("{total} solves, no error");
+}
+
+/// A tendon that cannot pull further stops there, in the central-tendon model too: a pull
+/// beyond the end of the sweep returns the sweep's last shape, blocked, with the reason.
+#[test]
+fn central_tendon_stops_where_the_sweep_ends() {
+    let g = ModuleGeometry::table21(Chirality::Ccw);
+    for soft in [[true, false, false], [true, false, true], [true, true, true]] {
+        let mut solver = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates(soft)], 1.0).expect("solver");
+        let traj = solver.sweep(THESIS_STEP, None).expect("sweep");
+        let last = traj.last().expect("points").clone();
+        let beyond = (last.displacement + 5.0 * MM).min(0.5 * (last.displacement + solver.reach()));
+        assert!(beyond > last.displacement + 0.1 * MM);
+        let sol = solver.solve(beyond, None).expect("an answer");
+        let reason = sol.blocked.expect("blocked");
+        assert_eq!(sol.commanded, beyond);
+        assert!(sol.displacement < beyond);
+        // The same place as the sweep (both bisect to 1e-8 m; the sweep's steps differ).
+        assert!(
+            (sol.displacement - last.displacement).abs() < 0.1 * MM,
+            "{soft:?}: {} vs {}",
+            sol.displacement,
+            last.displacement
+        );
+        let expected = match traj.end {
+            reconf_origami::SweepEnd::Contact => Blocked::PlateContact,
+            _ => reason,
+        };
+        assert_eq!(reason, expected, "{soft:?}: {:?}", traj.end);
+        // Warm from the blocked shape, pulling further still: stays blocked, same shape.
+        let again = solver.solve(beyond + 1.0 * MM, Some(sol.shapes())).expect("again");
+        assert!(again.blocked.is_some());
+        assert!((again.displacement - sol.displacement).abs() < 1e-3 * MM);
+    }
+}
+
+/// The path a solve reports: the fast path certifies most steps of a walk.
+#[test]
+fn warm_walks_stay_on_the_fast_path() {
+    let stats = run(2, 0.05, 2, 100, 0, 5);
+    let newton = stats.paths.get(&format!("{:?}", SolvePath::Newton)).copied().unwrap_or(0);
+    assert!(newton as f64 > 0.8 * stats.solves as f64, "{:?}", stats.paths);
+}
