@@ -363,7 +363,10 @@ impl ChainSqp {
                     iterations: iteration,
                     kkt_residual: last_kkt,
                     violation,
-                    reason: format!("quadratic subproblem {status:?} (constraints cannot be met near this shape)"),
+                    reason: format!(
+                        "quadratic subproblem {status:?} (constraints cannot be met near this shape); {}",
+                        self.describe_active(modules, tendons)
+                    ),
                 });
             }
             let kkt = self.kkt_residual(modules, b_ref, f_scale);
@@ -410,7 +413,10 @@ impl ChainSqp {
                     iterations: iteration + 1,
                     kkt_residual: kkt,
                     violation,
-                    reason: "line search found no decrease (no equilibrium on this branch?)".into(),
+                    reason: format!(
+                        "line search found no decrease (no equilibrium on this branch?); {}",
+                        self.describe_active(modules, tendons)
+                    ),
                 });
             }
             std::mem::swap(&mut self.x, &mut self.x_trial);
@@ -445,8 +451,46 @@ impl ChainSqp {
             iterations: settings.max_iterations,
             kkt_residual: last_kkt,
             violation: last_violation,
-            reason: "iteration limit".into(),
+            reason: format!("iteration limit; {}", self.describe_active(modules, tendons)),
         })
+    }
+
+    /// The constraints active at the current iterate, for a non-convergence report: which
+    /// one is at fault is among them.
+    fn describe_active(&self, modules: &[ModuleGeometry], tendons: TendonModel) -> String {
+        let mut parts = Vec::new();
+        for (m, blk) in self.blocks.iter().enumerate() {
+            let c = blk.clearance.iter().fold(f64::INFINITY, |a, v| a.min(*v));
+            if c < 1e-6 {
+                parts.push(format!("plates of module {} in contact (clearance {:.2e} mm)", m + 1, c * 1e3));
+            }
+            for i in 0..3 {
+                if let Some(v) = self.var_of[m][i] {
+                    if self.x[v] <= self.lower[v] * (1.0 + 1e-6) {
+                        parts.push(format!("diagonal {} of module {} folded to its limit", i + 1, m + 1));
+                    }
+                }
+            }
+        }
+        match tendons {
+            TendonModel::Three { displacements } => {
+                for (side, d) in displacements.iter().enumerate() {
+                    let limit: f64 = modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum::<f64>() - d;
+                    let used: f64 = (0..modules.len()).map(|m| self.diagonals_of(&self.x, modules, m)[side]).sum();
+                    if *d > 0.0 && (limit - used).abs() < 1e-9 {
+                        parts.push(format!("tendon {} taut", side + 1));
+                    }
+                }
+            }
+            TendonModel::Central { displacement } => {
+                parts.push(format!("central tendon at {:.4} mm", displacement * 1e3));
+            }
+        }
+        if parts.is_empty() {
+            "no constraint active at the last iterate".into()
+        } else {
+            format!("active at the last iterate: {}", parts.join(", "))
+        }
     }
 
     fn diagonals_of(&self, x: &[f64], modules: &[ModuleGeometry], m: usize) -> [f64; 3] {

@@ -45,6 +45,7 @@ fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
 struct Stats {
     solves: usize,
     blocked: usize,
+    reasons: BTreeMap<&'static str, usize>,
     snaps: usize,
     paths: BTreeMap<String, usize>,
     worst_stationarity: f64,
@@ -89,6 +90,9 @@ fn accept(solver: &ThreeTendonSolver, s: &[f64], d: &[f64; 3], sol: &ThreeTendon
         }
     }
     stats.blocked += usize::from(sol.blocked.iter().any(Option::is_some));
+    for b in sol.blocked.iter().flatten() {
+        *stats.reasons.entry(b.as_str()).or_default() += 1;
+    }
     stats.snaps += usize::from(sol.snap);
 }
 
@@ -171,9 +175,10 @@ fn benchmark_sized_robustness_run() {
             total += stats.solves;
             let walks = stats.solves - stats.cold_solves;
             println!(
-                "| {n} | {tube} | {} | {} | {} | {:.2} % | {:.1e} | {:.1} | {:.0} |",
+                "| {n} | {tube} | {} | {} {:?} | {} | {:.2} % | {:.1e} | {:.1} | {:.0} |",
                 stats.solves,
                 stats.blocked,
+                stats.reasons,
                 stats.snaps,
                 100.0 * direct as f64 / stats.solves as f64,
                 stats.worst_stationarity,
@@ -225,4 +230,20 @@ fn warm_walks_stay_on_the_fast_path() {
     let stats = run(2, 0.05, 2, 100, 0, 5);
     let newton = stats.paths.get(&format!("{:?}", SolvePath::Newton)).copied().unwrap_or(0);
     assert!(newton as f64 > 0.8 * stats.solves as f64, "{:?}", stats.paths);
+}
+
+/// A solve that cannot converge says which constraints were active where it stopped.
+#[test]
+fn non_convergence_names_the_active_constraints() {
+    let g = ModuleGeometry::table21(Chirality::Ccw);
+    let settings = reconf_origami::SolverSettings { max_iterations: 1, ..Default::default() };
+    let mut solver = CentralTendonSolver::try_new(vec![g], vec![SvjStates([true, true, false])], 1.0)
+        .expect("solver")
+        .with_settings(settings);
+    match solver.solve_exact(12.0 * MM, None) {
+        Err(reconf_origami::OrigamiError::NotConverged { reason, .. }) => {
+            assert!(reason.contains("central tendon at"), "{reason}");
+        }
+        other => panic!("expected a non-convergence, got {other:?}"),
+    }
 }
