@@ -196,7 +196,10 @@ fn hw_error(e: HwError) -> anyhow::Error {
 
 fn seconds(s: f64, what: &str) -> Result<Duration> {
     if !(0.0..=24.0 * 3600.0).contains(&s) {
-        return Err(output::invalid(format!("{what} must be between 0 and 86400 s, got {s}")));
+        return Err(output::invalid(format!(
+            "{what} must be between 0 and 86400 s, got {}",
+            reconf_bistable::units::Readable(s)
+        )));
     }
     Ok(Duration::from_secs_f64(s))
 }

@@ -2,7 +2,7 @@
 //! implausible parameters.
 
 mod common;
-use common::cli;
+use common::{cli, json};
 
 fn stderr(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
@@ -59,9 +59,21 @@ fn numeric_flags_take_negative_values() {
         assert!(err.contains("-5"), "{err}");
     }
     // Negative is valid for a tendon (a released tendon) and for angles.
-    let out =
-        cli(&["solve-shape", "--modules", "1", "--tendons", "three", "--stiffness", "1,1,1", "--tendon-mm", "-5,0,0"]);
-    assert!(out.status.success(), "{}", stderr(&out));
+    let v = json(&[
+        "solve-shape",
+        "--modules",
+        "1",
+        "--tendons",
+        "three",
+        "--stiffness",
+        "1,1,1",
+        "--tendon-mm",
+        "-5,0,0",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(v["tendon_mm_achieved"][0], -5.0);
+    assert_eq!(v["slack"], serde_json::json!([true, true, true]));
     let out = cli(&["forward-el", "--theta-in-deg", "-30", "--lc-mm", "25"]);
     assert!(out.status.success());
 }

@@ -465,10 +465,10 @@ impl ChainSqp {
                 parts.push(format!("plates of module {} in contact (clearance {:.2e} mm)", m + 1, c * 1e3));
             }
             for i in 0..3 {
-                if let Some(v) = self.var_of[m][i] {
-                    if self.x[v] <= self.lower[v] * (1.0 + 1e-6) {
-                        parts.push(format!("diagonal {} of module {} folded to its limit", i + 1, m + 1));
-                    }
+                if let Some(v) = self.var_of[m][i]
+                    && self.x[v] <= self.lower[v] * (1.0 + 1e-6)
+                {
+                    parts.push(format!("diagonal {} of module {} folded to its limit", i + 1, m + 1));
                 }
             }
         }
