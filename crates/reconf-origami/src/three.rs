@@ -37,7 +37,8 @@ pub struct ThreeTendonSolution {
     /// motor there; [`Self::tensions`] are the tensions at that point).
     pub blocked: [Option<Blocked>; 3],
     /// The shape jumped from the warm start by more than the command's change explains: a
-    /// change of the active set that is not continuous (only reported on warm solves).
+    /// change of the active set that is not continuous (reported on warm solves with the
+    /// previous solve's stiffness; a new design may move the shape as far as it likes).
     pub snap: bool,
     /// Solver report.
     pub convergence: Convergence,
@@ -162,6 +163,8 @@ pub struct ThreeTendonSolver {
     rest_shapes: Vec<ModuleShape>,
     guesses: Vec<ModuleShape>,
     newton: NewtonWork,
+    /// The stiffness of the previous solve.
+    prev_stiff: Vec<[f64; 3]>,
     /// The start of the current solve (warm shapes or rest) and its displacements.
     from_shapes: Vec<ModuleShape>,
     from_d: [f64; 3],
@@ -215,6 +218,7 @@ impl ThreeTendonSolver {
             tubes: modules.iter().map(TubeRest::new).collect(),
             guesses: rest_shapes.clone(),
             newton: NewtonWork::new(n, &rest_shapes),
+            prev_stiff: vec![[0.0; 3]; n],
             from_shapes: Vec::with_capacity(n),
             from_d: [0.0; 3],
             rest_shapes,
@@ -301,7 +305,10 @@ impl ThreeTendonSolver {
         method: Method,
         out: &mut ThreeTendonSolution,
     ) -> Result<()> {
+        // The previous solve's design: a jump is only suspicious under the same stiffness.
+        self.prev_stiff.clone_from(&self.stiff);
         self.check(stiffness, &displacements)?;
+        let same_design = self.prev_stiff == self.stiff;
         let n = self.modules.len();
         let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
         if method == Method::Separable && !no_tubes {
@@ -334,7 +341,7 @@ impl ThreeTendonSolver {
                 out.achieved = displacements;
                 out.blocked = [None; 3];
                 out.snap = false;
-                if warm_ok && self.jumped(out, &displacements) {
+                if warm_ok && same_design && self.jumped(out, &displacements) {
                     // Follow the branch from the warm start instead: either the continuous
                     // solution, or a jump that persists at any step size (a snap).
                     return self.continue_to(&displacements, method, out, true);

@@ -247,3 +247,22 @@ fn non_convergence_names_the_active_constraints() {
         other => panic!("expected a non-convergence, got {other:?}"),
     }
 }
+
+/// A new design under a warm start moves the shape as far as it needs without a snap; the
+/// same design and a small command change keeps it continuous.
+#[test]
+fn a_new_design_is_not_a_snap() {
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
+    let d = [30.0 * MM, 10.0 * MM, 0.0];
+    let soft_bottom = [0.4, 0.4, 0.4, 2.5, 2.5, 2.5];
+    let soft_top = [2.5, 2.5, 2.5, 0.4, 0.4, 0.4];
+    let a = solver.solve(&soft_bottom, d, None, Method::Auto).expect("a");
+    let b = solver.solve(&soft_top, d, Some(a.shapes()), Method::Auto).expect("b");
+    assert!(!b.snap);
+    let moved = a.diagonals.iter().zip(&b.diagonals).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(moved > 10.0 * MM, "the designs differ: {moved}");
+    let cold = solver.solve(&soft_top, d, None, Method::Auto).expect("cold");
+    for (x, y) in b.diagonals.iter().zip(&cold.diagonals) {
+        assert!((x - y).abs() < 1e-6 * MM, "warm from another design = cold: {x} vs {y}");
+    }
+}
