@@ -9,17 +9,10 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, THESIS_STEP};
 use reconf_origami::geometry::MM;
-use reconf_origami::{Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ThreeTendonSolver, TopFrame};
+use reconf_origami::{Chirality, Method, ModuleGeometry, ThreeTendonSolver};
 
 fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
-    (0..n)
-        .map(|m| {
-            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
-            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
-            spec.tube_stiffness = tube;
-            ModuleGeometry::try_new(&spec).unwrap_or_else(|e| panic!("{e}"))
-        })
-        .collect()
+    reconf_origami::geometry::alternating_stack(n, tube).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Seeded stiffness vector in the thesis's range 0.4..2.5 N·m/rad.

@@ -14,6 +14,19 @@ pub const MM: f64 = 1e-3;
 /// the crate docs, "Readings of the thesis").
 pub const DEFAULT_TUBE_STIFFNESS: f64 = 0.05;
 
+/// `n` modules of the `table21` preset alternating CW, CCW from the bottom (the thesis's
+/// manipulators), each with tube stiffness `tube_stiffness` (N·m/rad).
+pub fn alternating_stack(n: usize, tube_stiffness: f64) -> Result<Vec<ModuleGeometry>> {
+    (0..n)
+        .map(|m| {
+            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
+            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
+            spec.tube_stiffness = tube_stiffness;
+            ModuleGeometry::try_new(&spec)
+        })
+        .collect()
+}
+
 /// Handedness of a module (section 2.1): the direction the top plate turns when collapsed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Chirality {

@@ -85,14 +85,7 @@ fn energy_is_zero_at_rest_and_never_negative() {
 }
 
 fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
-    (0..n)
-        .map(|m| {
-            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
-            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
-            spec.tube_stiffness = tube;
-            ModuleGeometry::try_new(&spec).expect("geometry")
-        })
-        .collect()
+    reconf_origami::geometry::alternating_stack(n, tube).expect("geometry")
 }
 
 #[test]

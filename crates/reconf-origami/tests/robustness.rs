@@ -11,10 +11,7 @@ use std::collections::BTreeMap;
 
 use reconf_origami::central::{CentralTendonSolver, SvjStates, THESIS_STEP};
 use reconf_origami::geometry::MM;
-use reconf_origami::{
-    Blocked, Chirality, Method, ModuleGeometry, ModuleGeometrySpec, SolvePath, ThreeTendonSolution, ThreeTendonSolver,
-    TopFrame,
-};
+use reconf_origami::{Blocked, Chirality, Method, ModuleGeometry, SolvePath, ThreeTendonSolution, ThreeTendonSolver};
 
 /// splitmix64: a seeded, dependency-free uniform generator.
 struct Rng(u64);
@@ -31,14 +28,7 @@ impl Rng {
 }
 
 fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
-    (0..n)
-        .map(|m| {
-            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
-            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
-            spec.tube_stiffness = tube;
-            ModuleGeometry::try_new(&spec).expect("geometry")
-        })
-        .collect()
+    reconf_origami::geometry::alternating_stack(n, tube).expect("geometry")
 }
 
 #[derive(Debug, Default)]
