@@ -1,7 +1,7 @@
 //! Thin wrappers over `reconf_origami`: millimetres and radians in and out (as Table 2.1),
 //! stiffness in N·m/rad (as the thesis states it), numpy arrays for vectors and trajectories.
 
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, final_shapes};
@@ -231,6 +231,8 @@ pub struct ThreeTendonChain {
     solver: ThreeTendonSolver,
     /// The last solution (its buffers are reused; its shapes are the warm start).
     last: ThreeTendonSolution,
+    /// The stiffness of the last solution, N·m/rad.
+    last_stiffness: Vec<f64>,
     has_last: bool,
     obstacles: Vec<Obstacle>,
     link_radius: f64,
@@ -297,6 +299,7 @@ impl ThreeTendonChain {
         Ok(Self {
             solver,
             last: ThreeTendonSolution::empty(),
+            last_stiffness: Vec::new(),
             has_last: false,
             obstacles,
             link_radius: link_radius_mm * MM,
@@ -318,6 +321,48 @@ impl ThreeTendonChain {
     /// Forgets the warm start.
     fn reset(&mut self) {
         self.has_last = false;
+    }
+
+    /// Sensitivities of the last solution to the design and the command (implicit function
+    /// theorem through its active set): numpy Jacobians whose 3N + 3 columns are the
+    /// stiffnesses S (per N·m/rad) then the tendon displacements D (per mm).
+    /// Keys: `d_diagonals_mm` (3N, 3N+3), `d_end_effector_mm` (3, 3N+3),
+    /// `d_plate_positions_mm` (N, 3, 3N+3), `d_plate_rotations_rad` (N, 3, 3N+3, rotation
+    /// vectors in the base frame), `d_tensions_n` (3, 3N+3), `moving` (3N bools: diagonals
+    /// between their bounds), `taut` (3 bools). At a plate contact: `InvalidParameterError`.
+    fn sensitivity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        if !self.has_last {
+            return Err(errors::InvalidParameterError::new_err("solve first: sensitivity() is of the last solution"));
+        }
+        let sens = self.solver.sensitivity(&self.last_stiffness, &self.last).map_err(errors::origami)?;
+        let n = self.solver.n_modules();
+        let np = sens.n_params;
+        // Interface units: S columns per N·m/rad, D columns per mm; lengths in mm.
+        let convert = |data: &[f64], length: bool| -> Vec<f64> {
+            data.iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    let per_mm = k % np >= 3 * n;
+                    let out = if length { v / MM } else { *v };
+                    if per_mm { out * MM } else { out }
+                })
+                .collect()
+        };
+        let d = PyDict::new(py);
+        let arr2 = |rows: usize, v: Vec<f64>| -> PyResult<Bound<'py, PyAny>> {
+            Ok(PyArray1::from_vec(py, v).reshape([rows, np])?.into_any())
+        };
+        let arr3 = |v: Vec<f64>| -> PyResult<Bound<'py, PyAny>> {
+            Ok(PyArray1::from_vec(py, v).reshape([n, 3, np])?.into_any())
+        };
+        d.set_item("d_diagonals_mm", arr2(3 * n, convert(&sens.diagonals, true))?)?;
+        d.set_item("d_end_effector_mm", arr2(3, convert(&sens.end_effector, true))?)?;
+        d.set_item("d_plate_positions_mm", arr3(convert(&sens.plate_positions, true))?)?;
+        d.set_item("d_plate_rotations_rad", arr3(convert(&sens.plate_rotations, false))?)?;
+        d.set_item("d_tensions_n", arr2(3, convert(&sens.tensions, false))?)?;
+        d.set_item("moving", sens.moving.clone())?;
+        d.set_item("taut", sens.taut.to_vec())?;
+        Ok(d)
     }
 
     /// Minimum-energy shape for stiffness S (3N, N·m/rad) and tendon displacements D (3, mm).
@@ -351,6 +396,7 @@ impl ThreeTendonChain {
         self.has_last = false;
         self.solver.solve_into(&s, d, warm, method, &mut self.last).map_err(errors::origami)?;
         self.has_last = true;
+        self.last_stiffness.clone_from(&s);
         let sol = &self.last;
         let out = PyDict::new(py);
         modules_into(py, &out, &sol.modules)?;

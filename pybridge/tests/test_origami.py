@@ -140,3 +140,33 @@ def test_central_tendon_stops_where_the_structure_does():
     assert free["blocked"] is None and free["tendon_mm_achieved"] == 3.0
     with pytest.raises(reconf.InfeasibleError):
         origami.origami_solve_central([True, True, True], 500.0)
+
+
+def test_sensitivities_match_finite_differences():
+    chain = origami.ThreeTendonChain(["CW", "CCW"])
+    s = np.array([0.7, 1.3, 2.0, 1.1, 0.5, 1.8])
+    d = np.array([12.0, 6.0, 0.0])
+    base = chain.solve(s, d, warm=False)
+    sens = chain.sensitivity()
+    j = sens["d_end_effector_mm"]
+    assert j.shape == (3, 9) and sens["d_diagonals_mm"].shape == (6, 9)
+    assert sens["d_plate_rotations_rad"].shape == (2, 3, 9)
+    assert sens["taut"] == [True, True, False]
+    h = 1e-4
+    for p in range(9):
+        sp, dp, sm, dm = s.copy(), d.copy(), s.copy(), d.copy()
+        if p < 6:
+            sp[p] += h
+            sm[p] -= h
+        else:
+            if d[p - 6] == 0.0:
+                continue
+            dp[p - 6] += h
+            dm[p - 6] -= h
+        chain.solve(s, d, warm=False)
+        plus = chain.solve(sp, dp)["end_effector_mm"]
+        chain.solve(s, d, warm=False)
+        minus = chain.solve(sm, dm)["end_effector_mm"]
+        fd = (plus - minus) / (2 * h)
+        assert np.allclose(fd, j[:, p], atol=1e-3 * max(1.0, np.abs(j[:, p]).max())), (p, fd, j[:, p])
+    assert np.allclose(base["end_effector_mm"], chain.solve(s, d, warm=False)["end_effector_mm"])

@@ -140,6 +140,10 @@
 //! checks any solution independently by finite differences (the property tests run it on
 //! every result).
 //!
+//! [`ThreeTendonSolver::sensitivity`] differentiates an equilibrium with respect to the
+//! stiffnesses and the tendon displacements through its active set (implicit function
+//! theorem on the KKT system; [`sensitivity`] module), for gradient-based design.
+//!
 //! Warm starts: every solver takes the previous solution's [`ModuleShape`]s, which fix both
 //! the SQP's start and the kinematic branch (the facet angles `theta`). A cold central-tendon
 //! solve follows the branch from rest in 0.5 mm steps; a cold three-tendon SQP starts at the
@@ -166,6 +170,7 @@ pub mod geometry;
 pub mod kinematics;
 mod newton;
 pub mod pose;
+pub mod sensitivity;
 mod sqp;
 pub mod three;
 
@@ -175,5 +180,6 @@ pub use error::{OrigamiError, Result};
 pub use geometry::{Chirality, ModuleGeometry, ModuleGeometrySpec, TopFrame};
 pub use kinematics::ModuleShape;
 pub use pose::Pose;
+pub use sensitivity::Sensitivity;
 pub use sqp::{Convergence, SolvePath, SolverSettings};
 pub use three::{Blocked, KktCheck, Method, ThreeTendonSolution, ThreeTendonSolver};

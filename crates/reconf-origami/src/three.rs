@@ -245,6 +245,16 @@ impl ThreeTendonSolver {
         &self.modules
     }
 
+    /// Smallest scaled length of each diagonal (the fold limits).
+    pub(crate) fn lower_bounds(&self) -> &[[f64; 3]] {
+        &self.lower
+    }
+
+    /// Module `m`'s constant tube data.
+    pub(crate) fn tube_rest(&self, m: usize) -> &TubeRest {
+        &self.tubes[m]
+    }
+
     /// Number of modules.
     pub fn n_modules(&self) -> usize {
         self.modules.len()
