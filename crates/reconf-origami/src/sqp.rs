@@ -345,6 +345,10 @@ impl ChainSqp {
             }
         }
         self.eq_multiplier = 0.0;
+        // A fresh clarabel solver per solve (reused across its iterations): one updated in
+        // place keeps the scaling of the problem it was built for, which made a solve depend
+        // on the one before it and, rarely, fail near a contact (about 10 us per solve).
+        self.solver = None;
         for w in &mut self.contact_multipliers {
             *w = [0.0; 6];
         }
@@ -629,7 +633,11 @@ impl ChainSqp {
                 && solver.update_A(&self.a_mat.nzval).is_ok()
                 && solver.update_b(&self.b_vec).is_ok();
         }
-        if !reuse {
+        let mut status = if reuse { self.run_qp() } else { SolverStatus::Unsolved };
+        // A solver updated in place keeps the scaling of the problem it was built for; when
+        // that fails on a very different subproblem (near a contact), a fresh one usually
+        // does not.
+        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
             let solver =
                 DefaultSolver::new(&self.p_mat, &self.q_vec, &self.a_mat, &self.b_vec, &self.cones, qp_settings())
                     .map_err(|e| OrigamiError::NotConverged {
@@ -639,15 +647,20 @@ impl ChainSqp {
                         reason: format!("clarabel setup failed: {e}"),
                     })?;
             self.solver = Some(solver);
+            status = self.run_qp();
         }
+        Ok(status)
+    }
+
+    /// Solves the subproblem with the current solver and copies its primal and dual.
+    fn run_qp(&mut self) -> SolverStatus {
         let Some(solver) = self.solver.as_mut() else {
-            return Ok(SolverStatus::NumericalError);
+            return SolverStatus::NumericalError;
         };
         solver.solve();
-        let status = solver.solution.status;
         self.p.copy_from_slice(&solver.solution.x);
         self.z.copy_from_slice(&solver.solution.z);
-        Ok(status)
+        solver.solution.status
     }
 
     /// `|| g + A' z ||_inf` relative to the gradient scale, plus complementarity

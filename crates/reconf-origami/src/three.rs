@@ -354,12 +354,12 @@ impl ThreeTendonSolver {
                 if warm_ok && same_design && self.jumped(out, &displacements) {
                     // Follow the branch from the warm start instead: either the continuous
                     // solution, or a jump that persists at any step size (a snap).
-                    return self.continue_to(&displacements, method, out, true);
+                    return self.continue_to(&displacements, method, out);
                 }
                 Ok(())
             }
             Err(OrigamiError::NotConverged { .. } | OrigamiError::NoPose { .. }) => {
-                self.continue_to(&displacements, method, out, false)
+                self.continue_to(&displacements, method, out)
             }
             Err(e) => Err(e),
         }
@@ -379,14 +379,8 @@ impl ThreeTendonSolver {
 
     /// The continuation behind [`Self::solve_into`]: from `self.from_shapes` at
     /// `self.from_d` towards `target`, in adaptive steps; tendons that cannot move further
-    /// stop (blocked), the others go on. `check_snap`: the direct solve succeeded but jumped.
-    fn continue_to(
-        &mut self,
-        target: &[f64; 3],
-        method: Method,
-        out: &mut ThreeTendonSolution,
-        check_snap: bool,
-    ) -> Result<()> {
+    /// stop (blocked), the others go on; a jump that persists at the smallest step is a snap.
+    fn continue_to(&mut self, target: &[f64; 3], method: Method, out: &mut ThreeTendonSolution) -> Result<()> {
         let goal_command = target.map(|d| d.max(0.0));
         let reach = self.reach();
         let mut good = ThreeTendonSolution::empty();
@@ -477,16 +471,21 @@ impl ThreeTendonSolver {
             let start_shapes = good.shapes.clone();
             self.finish_from_shapes(&start_shapes, &current, &mut good);
         }
+        for i in 0..3 {
+            let reached = (current[i] - goal_command[i]).abs() <= 1e-12;
+            if reached {
+                blocked[i] = None;
+            } else if blocked[i].is_none() {
+                // Out of rounds before this tendon got there: it stops too.
+                blocked[i] = Some(self.block_reason(&good, i));
+            }
+        }
         *out = good;
         for i in 0..3 {
-            if current[i] >= goal_command[i] - 1e-12 {
-                blocked[i] = None;
-            }
             out.achieved[i] = if blocked[i].is_some() { current[i] } else { target[i] };
         }
         out.blocked = blocked;
         out.snap = snap;
-        let _ = check_snap;
         Ok(())
     }
 

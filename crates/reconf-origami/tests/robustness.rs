@@ -83,6 +83,9 @@ fn accept(solver: &ThreeTendonSolver, s: &[f64], d: &[f64; 3], sol: &ThreeTendon
     for b in sol.blocked.iter().flatten() {
         *stats.reasons.entry(b.as_str()).or_default() += 1;
     }
+    if sol.blocked.iter().any(Option::is_some) && std::env::var("ROBUSTNESS_PRINT_BLOCKED").is_ok() {
+        println!("blocked at S {s:?} D {d:?}: achieved {:?} {:?}", sol.achieved, sol.blocked);
+    }
     stats.snaps += usize::from(sol.snap);
 }
 
@@ -254,5 +257,59 @@ fn a_new_design_is_not_a_snap() {
     let cold = solver.solve(&soft_top, d, None, Method::Auto).expect("cold");
     for (x, y) in b.diagonals.iter().zip(&cold.diagonals) {
         assert!((x - y).abs() < 1e-6 * MM, "warm from another design = cold: {x} vs {y}");
+    }
+}
+
+/// A solve depends on its inputs and warm start only, not on the solves before it.
+#[test]
+fn a_solve_does_not_depend_on_the_previous_one() {
+    let s1 = [0.5, 2.4, 1.0, 2.2, 0.6, 1.9];
+    let s2 = [0.62, 0.82, 2.12, 1.60, 1.10, 0.59];
+    let d2 = [84.8 * MM, 41.3 * MM, 6.1 * MM];
+    let mut used = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
+    for d in [[90.0 * MM, 10.0 * MM, 0.0], [20.0 * MM, 95.0 * MM, 60.0 * MM]] {
+        used.solve(&s1, d, None, Method::Sqp).expect("before");
+    }
+    let a = used.solve(&s2, d2, None, Method::Sqp).expect("after others");
+    let mut fresh = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
+    let b = fresh.solve(&s2, d2, None, Method::Sqp).expect("fresh");
+    assert_eq!(a.diagonals, b.diagonals);
+    assert_eq!(a.tensions, b.tensions);
+}
+
+/// A solver limited to very few SQP iterations still answers by continuation (smaller steps
+/// need fewer iterations), and what it returns is an equilibrium of what was reached.
+#[test]
+fn few_sqp_iterations_still_answer_by_continuation() {
+    let settings = reconf_origami::SolverSettings { max_iterations: 2, ..Default::default() };
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver").with_settings(settings);
+    let s = [0.5, 2.4, 1.0, 2.2, 0.6, 1.9];
+    let d = [60.0 * MM, 30.0 * MM, 0.0];
+    let sol = solver.solve(&s, d, None, Method::Sqp).expect("an answer");
+    let check = solver.verify(&s, &sol).expect("verify");
+    assert!(check.stationarity < 1e-3 && check.feasibility < 1e-9, "{check:?}");
+    for i in 0..3 {
+        match sol.blocked[i] {
+            Some(_) => assert!(sol.achieved[i] < d[i], "{:?}", sol.achieved),
+            None => assert_eq!(sol.achieved[i], d[i]),
+        }
+    }
+}
+
+/// The stop itself, exercised with a solver that cannot converge at all (no SQP iteration
+/// allowed): the answer is the start (the warm shape, here rest) with every pulled tendon
+/// stopped there and named, the released one not, and no error.
+#[test]
+fn a_tendon_that_cannot_move_stops_and_says_why() {
+    let settings = reconf_origami::SolverSettings { max_iterations: 0, ..Default::default() };
+    let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver").with_settings(settings);
+    let s = [1.0; 6];
+    let d = [20.0 * MM, 5.0 * MM, -2.0 * MM];
+    let sol = solver.solve(&s, d, None, Method::Sqp).expect("an answer");
+    assert_eq!(sol.blocked, [Some(Blocked::BranchEnd), Some(Blocked::BranchEnd), None]);
+    assert_eq!(sol.achieved, [0.0, 0.0, -2.0 * MM]);
+    let rest = solver.rest_shapes();
+    for (a, b) in sol.shapes().iter().zip(&rest) {
+        assert_eq!(a.diagonals, b.diagonals);
     }
 }
