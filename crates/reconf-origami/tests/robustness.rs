@@ -7,6 +7,8 @@
 //! (100,000+ solves, the numbers in BENCHMARKS.md) is
 //! `ROBUSTNESS_EPISODES=400 cargo test --release -p reconf-origami --test robustness -- --ignored --nocapture`.
 
+#![allow(clippy::needless_range_loop)] // index loops over the three tendons mirror the thesis's subscripts
+
 use std::collections::BTreeMap;
 
 use reconf_origami::central::{CentralTendonSolver, SvjStates, THESIS_STEP};
