@@ -277,7 +277,10 @@ pub struct SolveShapeArgs {
     /// 0.4-2.5); center tendon: stiffness of the soft SVJs, N·m/rad (default 1).
     #[arg(allow_hyphen_values = true, long, value_delimiter = ',', value_name = "S1,...")]
     pub stiffness: Vec<f64>,
-    /// Tendon displacement(s) in mm: one (center) or three (three).
+    /// Tendon displacement(s) in mm: one (center) or three (three); negative releases. Any
+    /// value within reach gets a shape: a tendon the structure stops short of its command is
+    /// reported in `tendon_mm_achieved` and `blocked` (facet_closed, plate_contact,
+    /// branch_end); beyond the static reach exits 3.
     #[arg(allow_hyphen_values = true, long, value_delimiter = ',', value_name = "D")]
     pub tendon_mm: Vec<f64>,
     /// Center tendon: pull in 0.1 mm steps to the final shape (contact or end of branch).
