@@ -386,7 +386,9 @@ impl ThreeTendonSolver {
         let mut good = ThreeTendonSolution::empty();
         good.shapes = self.from_shapes.clone();
         let mut trial = ThreeTendonSolution::empty();
-        let mut current = self.from_d;
+        // A side whose start shape is already shorter than the command asks (a slack tendon,
+        // or a release) needs no path: the start meets that row already.
+        let mut current = [0, 1, 2].map(|i| self.from_d[i].min(goal_command[i]));
         let mut goal = goal_command;
         let mut blocked: [Option<Blocked>; 3] = [None; 3];
         let mut snap = false;

@@ -30,6 +30,17 @@ impl Rng {
 }
 
 fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
+    // `ROBUSTNESS_PRESET=literal` runs the printed-dimensions preset instead.
+    if std::env::var("ROBUSTNESS_PRESET").is_ok_and(|p| p == "literal") {
+        return (0..n)
+            .map(|m| {
+                let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
+                let mut spec = reconf_origami::ModuleGeometrySpec::literal(ch, reconf_origami::TopFrame::default());
+                spec.tube_stiffness = tube;
+                ModuleGeometry::try_new(&spec).expect("geometry")
+            })
+            .collect();
+    }
     reconf_origami::geometry::alternating_stack(n, tube).expect("geometry")
 }
 
@@ -313,5 +324,45 @@ fn a_tendon_that_cannot_move_stops_and_says_why() {
     let rest = solver.rest_shapes();
     for (a, b) in sol.shapes().iter().zip(&rest) {
         assert_eq!(a.diagonals, b.diagonals);
+    }
+}
+
+/// A contact on the printed-dimensions preset (`literal`) can stop a tendon short of a command
+/// that another order of pulls reaches; the stop never reports more than the command, and a
+/// tendon whose side is already shorter than asked (slack at the contact) is not stopped.
+#[test]
+fn a_contact_stop_never_overshoots_the_command() {
+    let modules: Vec<ModuleGeometry> = (0..2)
+        .map(|m| {
+            let ch = if m % 2 == 0 { Chirality::Cw } else { Chirality::Ccw };
+            let mut spec = reconf_origami::ModuleGeometrySpec::literal(ch, reconf_origami::TopFrame::default());
+            spec.tube_stiffness = 0.05;
+            ModuleGeometry::try_new(&spec).expect("geometry")
+        })
+        .collect();
+    let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
+    let s = [1.101, 1.101, 2.153, 1.494, 1.956, 1.891];
+    let d = [60.835 * MM, 70.386 * MM, 9.937 * MM];
+    for order in [[1usize, 2, 0], [0, 1, 2]] {
+        let mut stops = 0;
+        let mut command = [0.0; 3];
+        let mut out = ThreeTendonSolution::empty();
+        let mut warm = false;
+        for &i in &order {
+            for k in 1..=15 {
+                command[i] = d[i] * k as f64 / 15.0;
+                solver.solve_into(&s, command, warm, Method::Auto, &mut out).expect("answer");
+                stops += usize::from(out.blocked.iter().any(Option::is_some));
+                warm = true;
+                let check = solver.verify(&s, &out).expect("verify");
+                assert!(check.stationarity < STATIONARITY_TOL && check.feasibility < FEASIBILITY_TOL, "{check:?}");
+                for j in 0..3 {
+                    assert!(out.achieved[j] <= command[j] + 1e-12, "{order:?}: {:?} vs {command:?}", out.achieved);
+                    assert_eq!(out.blocked[j].is_none(), out.achieved[j] == command[j]);
+                }
+            }
+        }
+        assert!(out.blocked[2].is_none(), "{order:?}: {:?}", out.blocked);
+        println!("{order:?}: {stops} stopped steps, final {:?} {:?}", out.achieved, out.blocked);
     }
 }
