@@ -323,6 +323,36 @@ impl ThreeTendonChain {
         self.has_last = false;
     }
 
+    /// The design (S, N·m/rad in the thesis's 0.4-2.5; D, mm) whose equilibrium end effector
+    /// is closest to `goal_mm` (projected Levenberg-Marquardt on the exact Jacobian, `starts`
+    /// seeded starts; obstacles not considered). `fixed_stiffness` searches D only. Returns
+    /// `stiffness`, `tendon_mm`, `end_effector_mm`, `error_mm`, `iterations`; the design's
+    /// equilibrium becomes the warm start.
+    #[pyo3(signature = (goal_mm, fixed_stiffness=None, starts=16, seed=1))]
+    fn closest_reach<'py>(
+        &mut self,
+        py: Python<'py>,
+        goal_mm: [f64; 3],
+        fixed_stiffness: Option<Vec<f64>>,
+        starts: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let options = reconf_origami::ReachOptions { fixed_stiffness, starts, seed, ..Default::default() };
+        let goal = goal_mm.map(|g| g * MM);
+        let solver = &mut self.solver;
+        let design = py.detach(|| solver.closest_reach(goal, &options)).map_err(errors::origami)?;
+        let d = PyDict::new(py);
+        d.set_item("stiffness", PyArray1::from_vec(py, design.stiffness.clone()))?;
+        d.set_item("tendon_mm", PyArray1::from_vec(py, design.displacements.map(|v| v / MM).to_vec()))?;
+        d.set_item("end_effector_mm", PyArray1::from_vec(py, design.solution.end_effector.map(|v| v / MM).to_vec()))?;
+        d.set_item("error_mm", design.error / MM)?;
+        d.set_item("iterations", design.iterations)?;
+        self.last_stiffness.clone_from(&design.stiffness);
+        self.last = design.solution;
+        self.has_last = true;
+        Ok(d)
+    }
+
     /// Sensitivities of the last solution to the design and the command (implicit function
     /// theorem through its active set): numpy Jacobians whose 3N + 3 columns are the
     /// stiffnesses S (per N·m/rad) then the tendon displacements D (per mm).

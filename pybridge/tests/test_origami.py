@@ -170,3 +170,13 @@ def test_sensitivities_match_finite_differences():
         fd = (plus - minus) / (2 * h)
         assert np.allclose(fd, j[:, p], atol=1e-3 * max(1.0, np.abs(j[:, p]).max())), (p, fd, j[:, p])
     assert np.allclose(base["end_effector_mm"], chain.solve(s, d, warm=False)["end_effector_mm"])
+
+
+def test_closest_reach_finds_the_thesis_goal():
+    chain = origami.ThreeTendonChain(["CW", "CCW", "CW", "CCW", "CW"])
+    design = chain.closest_reach([-50.0, 0.0, 50.0])
+    assert design["error_mm"] < 0.1
+    assert np.all((design["stiffness"] >= 0.4) & (design["stiffness"] <= 2.5))
+    again = chain.solve(design["stiffness"], design["tendon_mm"], warm=False)
+    assert np.allclose(again["end_effector_mm"], [-50.0, 0.0, 50.0], atol=0.1)
+    assert chain.sensitivity()["d_end_effector_mm"].shape == (3, 18)

@@ -142,7 +142,9 @@
 //!
 //! [`ThreeTendonSolver::sensitivity`] differentiates an equilibrium with respect to the
 //! stiffnesses and the tendon displacements through its active set (implicit function
-//! theorem on the KKT system; [`sensitivity`] module), for gradient-based design.
+//! theorem on the KKT system; [`sensitivity`] module), for gradient-based design;
+//! [`ThreeTendonSolver::closest_reach`] ([`design`] module) uses it to find the stiffnesses
+//! and displacements whose equilibrium reaches a goal point (or comes closest).
 //!
 //! Warm starts: every solver takes the previous solution's [`ModuleShape`]s, which fix both
 //! the SQP's start and the kinematic branch (the facet angles `theta`). A cold central-tendon
@@ -164,6 +166,7 @@
 pub mod central;
 pub mod chain;
 pub mod collision;
+pub mod design;
 pub mod energy;
 pub mod error;
 pub mod geometry;
@@ -176,6 +179,7 @@ pub mod three;
 
 pub use central::{CentralSolution, CentralTendonSolver, FinalShapeTable, Motion, SvjStates, SweepEnd, Trajectory};
 pub use chain::ModuleResult;
+pub use design::{ReachDesign, ReachOptions};
 pub use error::{OrigamiError, Result};
 pub use geometry::{Chirality, ModuleGeometry, ModuleGeometrySpec, TopFrame};
 pub use kinematics::ModuleShape;

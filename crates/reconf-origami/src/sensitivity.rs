@@ -149,12 +149,17 @@ impl ThreeTendonSolver {
         for (a, side) in rows.iter().enumerate() {
             rhs[(n_free + a, 3 * n + side)] = -1.0;
         }
-        let solved = kkt.clone().lu().solve(&rhs).ok_or_else(|| OrigamiError::NotConverged {
-            iterations: 0,
-            kkt_residual: f64::NAN,
-            violation: f64::NAN,
-            reason: "the KKT matrix of the solution is singular (a degenerate active set)".into(),
-        })?;
+        // Nothing moves (every diagonal at a bound, e.g. at rest): every derivative is zero.
+        let solved = if dim == 0 {
+            DMatrix::<f64>::zeros(0, n_params)
+        } else {
+            kkt.clone().lu().solve(&rhs).ok_or_else(|| OrigamiError::NotConverged {
+                iterations: 0,
+                kkt_residual: f64::NAN,
+                violation: f64::NAN,
+                reason: "the KKT matrix of the solution is singular (a degenerate active set)".into(),
+            })?
+        };
         // dB/dp.
         let mut diagonals = vec![0.0; 3 * n * n_params];
         for m in 0..n {

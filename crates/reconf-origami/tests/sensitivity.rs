@@ -123,3 +123,14 @@ fn a_folded_facet_holds_still() {
         assert!((fd - an).abs() < 1e-4 * an.abs().max(1e-3), "{r}: {fd} vs {an}");
     }
 }
+
+/// At rest nothing moves: every derivative is zero (and nothing panics).
+#[test]
+fn the_rest_shape_has_zero_sensitivities() {
+    let mut solver = ThreeTendonSolver::try_new(alternating_stack(2, 0.05).expect("stack")).expect("solver");
+    let s = [1.0; 6];
+    let sol = solver.solve(&s, [0.0; 3], None, Method::Auto).expect("rest");
+    let sens = solver.sensitivity(&s, &sol).expect("sensitivity");
+    assert!(sens.end_effector.iter().chain(&sens.diagonals).all(|v| *v == 0.0));
+    assert_eq!(sens.taut, [false; 3]);
+}

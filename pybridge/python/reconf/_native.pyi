@@ -60,6 +60,13 @@ class ThreeTendonChain:
     def reach_mm(self) -> list[float]: ...
     def reset(self) -> None: ...
     def sensitivity(self) -> dict[str, Any]: ...
+    def closest_reach(
+        self,
+        goal_mm: list[float],
+        fixed_stiffness: Optional[list[float]] = None,
+        starts: int = 16,
+        seed: int = 1,
+    ) -> dict[str, Any]: ...
     def solve(
         self,
         stiffness: npt.NDArray[np.float64],
