@@ -15,19 +15,8 @@ use reconf_origami::central::{CentralTendonSolver, SvjStates, THESIS_STEP};
 use reconf_origami::geometry::MM;
 use reconf_origami::{Blocked, Chirality, Method, ModuleGeometry, SolvePath, ThreeTendonSolution, ThreeTendonSolver};
 
-/// splitmix64: a seeded, dependency-free uniform generator.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
+mod common;
+use common::Rng;
 
 fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
     // `ROBUSTNESS_PRESET=literal` runs the printed-dimensions preset instead.
