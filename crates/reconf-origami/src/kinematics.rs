@@ -148,6 +148,8 @@ impl ModuleGeometry {
     /// `|a - l| / b_ini` (the triangle degenerates there), because the top triangle cannot
     /// follow every diagonal that far at once: for `table21` the collapse with all three
     /// diagonals equal loses its pose at 1.19 mm of 52.75, a single diagonal at 0.61 mm.
+    /// At most 0.5: a module that cannot fold every diagonal to half its length is not
+    /// searched further (the solvers still answer there, by continuation).
     pub fn fold_limit(&self) -> f64 {
         let b_ini = *self.diagonal_rest_lengths();
         let facet = (0..3).map(|i| self.diagonal_length_range(i).0 / b_ini[i]).fold(1e-3, f64::max) * 1.0001;
