@@ -228,6 +228,8 @@ pub(crate) struct NewtonWork {
     blocks: Vec<Option<Block>>,
     fresh: Vec<bool>,
     pub tensions: [f64; 3],
+    /// The last Newton step per module (scaled lengths).
+    step: Vec<[f64; 3]>,
     pub kkt: f64,
     /// Largest residual of the active tendon rows, relative to the mean rest length.
     pub row_residual: f64,
@@ -270,6 +272,7 @@ impl NewtonWork {
             blocks: vec![None; n],
             fresh: vec![false; n],
             tensions: [0.0; 3],
+            step: vec![[0.0; 3]; n],
             kkt: f64::INFINITY,
             row_residual: f64::INFINITY,
             moving_residual: f64::INFINITY,
@@ -408,7 +411,7 @@ impl NewtonWork {
             self.eval_module(p, m)?;
         }
         self.iterations = 0;
-        for _ in 0..=MAX_ACTIVE_SET_CHANGES {
+        for _ in 0..=MAX_ACTIVE_SET_CHANGES + 3 * n {
             // Diagonals that the tendon rows do not pin: on an inactive side, or sharing an
             // active side with another moving diagonal.
             let mut count = [0usize; 3];
@@ -467,7 +470,30 @@ impl NewtonWork {
                     break;
                 }
                 self.iterations += 1;
+                for st in &mut self.step {
+                    *st = [0.0; 3];
+                }
                 self.newton_step(p, &active)?;
+                // Ratio test: the longest step along the Newton direction that keeps every
+                // moving diagonal inside its bounds. The tendon rows are linear and the
+                // direction meets them, so a shortened step keeps them met (clipping each
+                // diagonal to its bound instead broke the rows and could cycle with many
+                // facets folded).
+                let mut alpha: f64 = 1.0;
+                for m in 0..n {
+                    for i in 0..3 {
+                        if !self.free[m][i] {
+                            continue;
+                        }
+                        let (x, dx) = (self.x[m][i], self.step[m][i]);
+                        if x + dx > 1.0 && dx > 0.0 {
+                            alpha = alpha.min((1.0 - x) / dx);
+                        } else if x + dx < p.lower[m][i] && dx < 0.0 {
+                            alpha = alpha.min((p.lower[m][i] - x) / dx);
+                        }
+                    }
+                }
+                let alpha = alpha.max(0.0);
                 let mut bound_hit = false;
                 for m in 0..n {
                     let mut changed = false;
@@ -475,14 +501,16 @@ impl NewtonWork {
                         if !self.free[m][i] {
                             continue;
                         }
-                        if self.x[m][i] >= 1.0 {
-                            self.x[m][i] = 1.0;
-                            self.free[m][i] = false;
-                            bound_hit = true;
-                        } else if self.x[m][i] <= p.lower[m][i] {
-                            self.x[m][i] = p.lower[m][i];
-                            self.free[m][i] = false;
-                            bound_hit = true;
+                        let dx = self.step[m][i];
+                        self.x[m][i] += alpha * dx;
+                        if alpha < 1.0 {
+                            let to_upper = dx > 0.0 && self.x[m][i] >= 1.0 - 1e-14;
+                            let to_lower = dx < 0.0 && self.x[m][i] <= p.lower[m][i] + 1e-14;
+                            if to_upper || to_lower {
+                                self.x[m][i] = if to_upper { 1.0 } else { p.lower[m][i] };
+                                self.free[m][i] = false;
+                                bound_hit = true;
+                            }
                         }
                         changed = true;
                     }
@@ -497,14 +525,36 @@ impl NewtonWork {
             let (kkt, worst) = self.multipliers(p, &active);
             self.kkt = kkt;
             if let Some((m, i)) = worst {
-                // A straight diagonal pays less than the tension: let it move.
+                // A straight diagonal pays less than the tension (or a folded one would gain
+                // by opening): let it move, and every other one in the same position with it
+                // (one at a time needs a restart per diagonal near full reach).
                 self.free[m][i] = true;
+                let mut f_scale: f64 = 0.0;
+                for mm in 0..n {
+                    for k in 0..3 {
+                        f_scale = f_scale.max(p.stiff[mm][k]);
+                    }
+                    f_scale = f_scale.max(p.modules[mm].tube_stiffness());
+                }
+                for mm in 0..n {
+                    let b_ini = p.modules[mm].diagonal_rest_lengths();
+                    for k in 0..3 {
+                        if self.free[mm][k] || !active[k] {
+                            continue;
+                        }
+                        let r = (self.evals[mm].grad[k] + self.tensions[k] * b_ini[k]) / f_scale;
+                        let wrong = if self.x[mm][k] >= 1.0 { r } else { -r };
+                        if wrong > 0.1 * p.kkt_tolerance {
+                            self.free[mm][k] = true;
+                        }
+                    }
+                }
                 continue;
             }
             if !converged {
                 // Restart the Newton iterations on the new active set (a diagonal reached
                 // its rest length) or give up.
-                if self.iterations >= MAX_NEWTON * 2 {
+                if self.iterations >= MAX_NEWTON * 5 + 3 * n {
                     return Err(Reject::NotConverged);
                 }
                 continue;
@@ -565,7 +615,7 @@ impl NewtonWork {
             let step = -(hinv * (g + d.component_mul(&lambda)));
             for i in 0..3 {
                 if self.free[m][i] {
-                    self.x[m][i] += step[i];
+                    self.step[m][i] = step[i];
                 }
             }
         }
