@@ -276,7 +276,7 @@ impl CentralTendonSolver {
         let n_steps = (((displacement - from).abs() / COLD_START_STEP).ceil() as usize).max(1);
         for k in 1..=n_steps {
             let target = from + (displacement - from) * k as f64 / n_steps as f64;
-            match self.solve_exact(target, Some(&prev.shapes.clone())) {
+            match self.solve_exact(target, Some(&prev.shapes)) {
                 Ok(sol) if sol.min_clearance >= 0.0 => prev = sol,
                 Ok(_) => {
                     let mut last = self.bisect(prev, target, true)?;

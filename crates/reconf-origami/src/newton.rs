@@ -230,6 +230,8 @@ pub(crate) struct NewtonWork {
     pub tensions: [f64; 3],
     /// The last Newton step per module (scaled lengths).
     step: Vec<[f64; 3]>,
+    /// Held diagonals with a wrong-signed bound multiplier (set by `multipliers`).
+    wrong: Vec<[bool; 3]>,
     pub kkt: f64,
     /// Largest residual of the active tendon rows, relative to the mean rest length.
     pub row_residual: f64,
@@ -273,6 +275,7 @@ impl NewtonWork {
             fresh: vec![false; n],
             tensions: [0.0; 3],
             step: vec![[0.0; 3]; n],
+            wrong: vec![[false; 3]; n],
             kkt: f64::INFINITY,
             row_residual: f64::INFINITY,
             moving_residual: f64::INFINITY,
@@ -356,7 +359,11 @@ impl NewtonWork {
                 if self.free[m][i] {
                     stat = stat.max(r.abs());
                     moving = moving.max(r.abs());
-                } else if wrong > 0.0 {
+                }
+                // Held diagonals of a taut side whose bound multiplier has the wrong sign
+                // (all of them are freed together).
+                self.wrong[m][i] = !self.free[m][i] && active[i] && wrong > 0.1 * p.kkt_tolerance;
+                if !self.free[m][i] && wrong > 0.0 {
                     stat = stat.max(wrong);
                     if worst.is_none_or(|(_, _, w)| wrong > w) {
                         worst = Some((m, i, wrong));
@@ -529,24 +536,9 @@ impl NewtonWork {
                 // by opening): let it move, and every other one in the same position with it
                 // (one at a time needs a restart per diagonal near full reach).
                 self.free[m][i] = true;
-                let mut f_scale: f64 = 0.0;
-                for mm in 0..n {
+                for (free, wrong) in self.free.iter_mut().zip(&self.wrong) {
                     for k in 0..3 {
-                        f_scale = f_scale.max(p.stiff[mm][k]);
-                    }
-                    f_scale = f_scale.max(p.modules[mm].tube_stiffness());
-                }
-                for mm in 0..n {
-                    let b_ini = p.modules[mm].diagonal_rest_lengths();
-                    for k in 0..3 {
-                        if self.free[mm][k] || !active[k] {
-                            continue;
-                        }
-                        let r = (self.evals[mm].grad[k] + self.tensions[k] * b_ini[k]) / f_scale;
-                        let wrong = if self.x[mm][k] >= 1.0 { r } else { -r };
-                        if wrong > 0.1 * p.kkt_tolerance {
-                            self.free[mm][k] = true;
-                        }
+                        free[k] |= wrong[k];
                     }
                 }
                 continue;

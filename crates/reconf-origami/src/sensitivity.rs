@@ -153,7 +153,7 @@ impl ThreeTendonSolver {
         let solved = if dim == 0 {
             DMatrix::<f64>::zeros(0, n_params)
         } else {
-            kkt.clone().lu().solve(&rhs).ok_or_else(|| OrigamiError::NotConverged {
+            kkt.lu().solve(&rhs).ok_or_else(|| OrigamiError::NotConverged {
                 iterations: 0,
                 kkt_residual: f64::NAN,
                 violation: f64::NAN,

@@ -184,6 +184,19 @@ pub const JUMP_FACTOR: f64 = 5.0;
 /// See [`JUMP_FACTOR`].
 pub const JUMP_FLOOR: f64 = 1.0 * MM;
 
+/// Whether the shapes `a` (at displacements `da`) and `b` (at `db`) differ by more than the
+/// displacements' change explains: largest diagonal change above `JUMP_FACTOR` times the
+/// largest displacement change plus `JUMP_FLOOR`.
+fn is_jump(a: &[ModuleShape], b: &[ModuleShape], da: &[f64; 3], db: &[f64; 3]) -> bool {
+    let command = (0..3).map(|i| (da[i] - db[i]).abs()).fold(0.0, f64::max);
+    let moved = a
+        .iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |i| (x.diagonals[i] - y.diagonals[i]).abs()))
+        .fold(0.0, f64::max);
+    moved > JUMP_FACTOR * command + JUMP_FLOOR
+}
+
 /// Smallest continuation step, as a fraction of the way to the command.
 const MIN_STEP: f64 = 1e-7;
 
@@ -367,14 +380,8 @@ impl ThreeTendonSolver {
 
     /// Whether `out` moved from the start shapes by more than the command's change explains.
     fn jumped(&self, out: &ThreeTendonSolution, target: &[f64; 3]) -> bool {
-        let command = (0..3).map(|i| (target[i].max(0.0) - self.from_d[i]).abs()).fold(0.0, f64::max);
-        let mut moved: f64 = 0.0;
-        for (a, b) in out.shapes.iter().zip(&self.from_shapes) {
-            for i in 0..3 {
-                moved = moved.max((a.diagonals[i] - b.diagonals[i]).abs());
-            }
-        }
-        moved > JUMP_FACTOR * command + JUMP_FLOOR
+        let goal = target.map(|d| d.max(0.0));
+        is_jump(&out.shapes, &self.from_shapes, &goal, &self.from_d)
     }
 
     /// The continuation behind [`Self::solve_into`]: from `self.from_shapes` at
@@ -405,18 +412,11 @@ impl ThreeTendonSolver {
                     Ok(()) => {
                         // A jump of the shape over a short step: a snap if it stays at the
                         // smallest step, else take a shorter step.
-                        let dd = (0..3).map(|i| (d_try[i] - current[i]).abs()).fold(0.0, f64::max);
-                        let moved = trial
-                            .shapes
-                            .iter()
-                            .zip(&good.shapes)
-                            .flat_map(|(a, b)| (0..3).map(move |i| (a.diagonals[i] - b.diagonals[i]).abs()))
-                            .fold(0.0, f64::max);
-                        if moved > JUMP_FACTOR * dd + JUMP_FLOOR && step > MIN_STEP {
-                            step *= 0.25;
-                            continue;
-                        }
-                        if moved > JUMP_FACTOR * dd + JUMP_FLOOR {
+                        if is_jump(&trial.shapes, &good.shapes, &d_try, &current) {
+                            if step > MIN_STEP {
+                                step *= 0.25;
+                                continue;
+                            }
                             snap = true;
                         }
                         std::mem::swap(&mut good, &mut trial);
