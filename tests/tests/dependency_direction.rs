@@ -31,6 +31,17 @@ fn solver_crates_do_not_reach_front_ends_or_the_simulator() {
 }
 
 #[test]
+fn the_simulator_reaches_no_front_end() {
+    let tree = normal_deps("reconf-sim");
+    for forbidden in ["clap", "pyo3", "serialport", "mcap", "indicatif", "plotters", "reconf-cli", "reconf-hw"] {
+        assert!(
+            !tree.lines().any(|l| l.split_whitespace().next() == Some(forbidden)),
+            "reconf-sim depends on {forbidden}:\n{tree}"
+        );
+    }
+}
+
+#[test]
 fn no_std_crates_reach_no_host_only_crates() {
     for crate_name in ["reconf-protocol", "reconf-control"] {
         let tree = normal_deps(crate_name);

@@ -13,6 +13,7 @@ mod origami;
 mod output;
 mod plot;
 mod progress;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -59,6 +60,8 @@ enum Command {
     SolveShape(origami::SolveShapeArgs),
     /// Origami stack: all 8^N final shapes (top-plate position and normal), like Fig. 2.6.
     EnumerateShapes(origami::EnumerateArgs),
+    /// Origami stack: physics simulation (rapier) under tendon commands (section 4.3).
+    Simulate(simulate::SimulateArgs),
     // -- command variants: hardware link --
     /// Talk to the robot's controller over a serial port.
     Hw(hw::HwArgs),
@@ -78,6 +81,7 @@ fn main() -> ExitCode {
         // -- dispatch: origami --
         Command::SolveShape(args) => origami::solve_shape(args),
         Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
+        Command::Simulate(args) => simulate::simulate(args),
         // -- dispatch: hardware --
         Command::Hw(args) => hw::run(args),
     };

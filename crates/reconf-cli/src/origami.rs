@@ -103,6 +103,12 @@ struct ModuleEntry {
     plate_circumradius_mm: Option<f64>,
     #[serde(default)]
     k_tube_nm_per_rad: Option<f64>,
+    /// Mass of each plate, kg (`simulate` only).
+    #[serde(default)]
+    plate_mass_kg: Option<f64>,
+    /// Mass of each link, kg (`simulate` only).
+    #[serde(default)]
+    link_mass_kg: Option<f64>,
 }
 
 /// `[[obstacles]]` in a stack file: `kind = "plane"` with `point_mm` and `normal` (towards
@@ -164,7 +170,7 @@ fn mm3(p: [f64; 3]) -> [f64; 3] {
 }
 
 /// Library errors to exit codes: bad input 2, beyond reach 3, the rest 1.
-fn lib_error(err: OrigamiError) -> anyhow::Error {
+pub(crate) fn lib_error(err: OrigamiError) -> anyhow::Error {
     match &err {
         OrigamiError::InvalidInput { .. } | OrigamiError::ImpossibleGeometry(_) | OrigamiError::WrongLength { .. } => {
             invalid(err.to_string())
@@ -175,8 +181,19 @@ fn lib_error(err: OrigamiError) -> anyhow::Error {
 }
 
 impl StackArgs {
+    /// Per-module `(plate_mass_kg, link_mass_kg)` overrides of the stack file (none given:
+    /// `None`s; without a stack file: an empty list).
+    pub(crate) fn masses(&self) -> Result<Vec<(Option<f64>, Option<f64>)>> {
+        let Some(path) = &self.stack else { return Ok(Vec::new()) };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading stack file {}", path.display()))
+            .map_err(|e| invalid(format!("{e:#}")))?;
+        let file: StackFile = toml::from_str(&text).map_err(|e| invalid(format!("{}: {e}", path.display())))?;
+        Ok(file.modules.iter().map(|m| (m.plate_mass_kg, m.link_mass_kg)).collect())
+    }
+
     /// The stack file's `[[obstacles]]` (none without a stack file).
-    fn obstacles(&self) -> Result<Vec<Obstacle>> {
+    pub(crate) fn obstacles(&self) -> Result<Vec<Obstacle>> {
         let Some(path) = &self.stack else { return Ok(Vec::new()) };
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading stack file {}", path.display()))
@@ -185,7 +202,7 @@ impl StackArgs {
         file.obstacles.iter().map(ObstacleEntry::to_obstacle).collect()
     }
 
-    fn build(&self) -> Result<Vec<ModuleGeometry>> {
+    pub(crate) fn build(&self) -> Result<Vec<ModuleGeometry>> {
         let specs: Vec<ModuleGeometrySpec> = match &self.stack {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
@@ -318,7 +335,7 @@ fn r6(v: f64) -> f64 {
     (v * 1e6).round() / 1e6
 }
 
-fn module_json(m: &ModuleResult) -> Value {
+pub(crate) fn module_json(m: &ModuleResult) -> Value {
     let top_position: [f64; 3] = [0, 1, 2].map(|k| r6(m.top_in_base.translation[k] / MM));
     let top_normal: [f64; 3] = [0, 1, 2].map(|k| r6(m.top_in_base.rotation[(k, 2)]));
     json!({

@@ -47,6 +47,11 @@ pub(crate) struct TubeRest {
 }
 
 impl TubeRest {
+    /// Diagonal of the tube Hessian at rest, J (scaled lengths).
+    pub(crate) fn rest_hessian_diagonal(&self) -> [f64; 3] {
+        [self.rest_hess[(0, 0)], self.rest_hess[(1, 1)], self.rest_hess[(2, 2)]]
+    }
+
     pub(crate) fn new(g: &ModuleGeometry) -> Self {
         let rest = g.rest_pose();
         let rt = rest.rotation.transpose();

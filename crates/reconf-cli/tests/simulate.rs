@@ -1,0 +1,152 @@
+//! `reconf-cli simulate` from the outside: the JSON and CSV interface, settling against
+//! `solve-shape --tendons three`, scripts, random commands and exit codes.
+
+use std::io::Write as _;
+
+use serde_json::Value;
+
+mod common;
+use common::{cli, json};
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+}
+
+fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("reconf-simulate-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::File::create(&path).and_then(|mut f| f.write_all(text.as_bytes())).expect("write");
+    path
+}
+
+#[test]
+fn settled_state_matches_solve_shape() {
+    let s = "0.8,1.5,2.2,1.1,0.6,2.0";
+    let sim = json(&[
+        "simulate",
+        "--modules",
+        "2",
+        "--stiffness",
+        s,
+        "--tendon-mm",
+        "7,2.5,0",
+        "--settle",
+        "--steps",
+        "400",
+        "--gravity",
+        "off",
+        "--format",
+        "json",
+    ]);
+    let kin = json(&[
+        "solve-shape",
+        "--modules",
+        "2",
+        "--tendons",
+        "three",
+        "--stiffness",
+        s,
+        "--tendon-mm",
+        "7,2.5,0",
+        "--format",
+        "json",
+    ]);
+    let fin = &sim["final"];
+    assert_eq!(fin["settled"], Value::Bool(true));
+    let a = floats(&fin["end_effector_mm"]);
+    let b = floats(&kin["end_effector_mm"]);
+    let err = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+    assert!(err < 0.1, "sim {a:?} vs solve-shape {b:?}: {err} mm");
+    let (ea, eb) = (fin["energy_j"].as_f64().expect("energy"), kin["energy_j"].as_f64().expect("energy"));
+    assert!((ea - eb).abs() < 1e-3 * eb, "{ea} vs {eb}");
+    assert_eq!(fin["modules"].as_array().expect("modules").len(), 2);
+    assert_eq!(floats(&fin["diagonals_mm"]).len(), 6);
+    let steps = sim["steps"].as_array().expect("steps");
+    for key in [
+        "t_s",
+        "d1_mm",
+        "d2_mm",
+        "d3_mm",
+        "ee_x_mm",
+        "ee_y_mm",
+        "ee_z_mm",
+        "ee_speed_mm_s",
+        "tension1_n",
+        "tension2_n",
+        "tension3_n",
+    ] {
+        assert!(steps[1][key].is_number(), "{key}");
+    }
+}
+
+#[test]
+fn csv_has_one_row_per_control_step_and_scripts_are_held() {
+    let script = temp_file("script.csv", "t_s,d1_mm,d2_mm,d3_mm\n0,0,0,0\n0.5,2,0,0\n1.0,4,1,0\n");
+    let out = cli(&[
+        "simulate",
+        "--modules",
+        "2",
+        "--script",
+        script.to_str().expect("path"),
+        "--steps",
+        "15",
+        "--format",
+        "csv",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).expect("utf8");
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("t_s,d1_mm,d2_mm,d3_mm,"));
+    assert_eq!(lines.len(), 1 + 16, "header + rest + 15 control steps");
+    let last: Vec<f64> = lines[16].split(',').map(|c| c.parse().expect("number")).collect();
+    assert!((last[0] - 1.5).abs() < 1e-9 && (last[1] - 4.0).abs() < 1e-9 && (last[2] - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn random_commands_are_reproducible_and_bounded() {
+    let run = || json(&["simulate", "--modules", "2", "--random-seed", "7", "--steps", "30", "--format", "json"]);
+    let (a, b) = (run(), run());
+    assert_eq!(a["steps"], b["steps"]);
+    let steps = a["steps"].as_array().expect("steps");
+    for w in steps.windows(2) {
+        for key in ["d1_mm", "d2_mm", "d3_mm"] {
+            let (p, q) = (w[0][key].as_f64().expect("d"), w[1][key].as_f64().expect("d"));
+            assert!(q >= 0.0 && (q - p).abs() <= 1.0 + 1e-9, "{key}: {p} -> {q}");
+        }
+    }
+}
+
+#[test]
+fn bad_input_exits_2_with_a_reason() {
+    for args in [
+        vec!["simulate", "--modules", "2", "--stiffness", "1,1", "--tendon-mm", "1,0,0"],
+        vec!["simulate", "--modules", "2", "--tendon-mm", "-1,0,0"],
+        vec!["simulate", "--modules", "2", "--tendon-mm", "500,0,0"],
+        vec!["simulate", "--modules", "2"],
+        vec!["simulate", "--modules", "2", "--tendon-mm", "1,0,0", "--plot", "out.gif"],
+        vec!["simulate", "--modules", "2", "--tendon-mm", "1,0,0", "--stiffness", "nan"],
+    ] {
+        let out = cli(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(!out.stderr.is_empty());
+    }
+}
+
+#[test]
+fn plot_is_written() {
+    let path = std::env::temp_dir().join(format!("reconf-simulate-{}.svg", std::process::id()));
+    let out = cli(&[
+        "simulate",
+        "--modules",
+        "2",
+        "--tendon-mm",
+        "3,0,0",
+        "--steps",
+        "10",
+        "--plot",
+        path.to_str().expect("path"),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&path).expect("svg").contains("<svg"));
+}

@@ -1,0 +1,72 @@
+//! Physics simulation of stacked tendon-driven origami modules (section 4.3 of the
+//! dissertation) on rapier (`rapier3d-f64` 0.36), with the geometry, frames and elastic energy
+//! of `reconf-origami`.
+//!
+//! # Model
+//!
+//! * **Bodies**: the plates only. Module 1's bottom plate is fixed at the origin (the base
+//!   frame of `reconf-origami`: bottom surface of module 1's bottom plate, z up); each other
+//!   body is a module's top plate welded to the next module's bottom plate, its frame at the
+//!   top plate's top surface. Each link's mass is split between the two plates it joins;
+//!   plates are discs of their circumradius for inertia; the payload is a solid cylinder on
+//!   the top plate.
+//! * **Verticals**: rigid, as stiff force-based position motors on the anchor distance
+//!   (compliance far below the plates' inverse mass).
+//! * **Diagonals**: with rigid verticals a module has three degrees of freedom, its diagonal
+//!   lengths, so the SVJ and tube energy of Eq. 2.10 acts exactly as the generalised forces
+//!   `-dE/db_i` along the diagonals ([`reconf_origami::ElasticModel`]). Each diagonal is a
+//!   joint on its anchor distance with a rope limit at its rest length and a force-based motor
+//!   re-linearised every physics step: it produces exactly the elastic-minus-tendon force at
+//!   the present length with a stiffness that bounds the true one, so rapier integrates it
+//!   implicitly. A straight diagonal is a stiff lock that yields at the SVJ's push (the finite
+//!   slope `4k/b_ini` of Eq. 2.10 at rest, less the tendon's pull).
+//! * **Tendons** ([`TendonDrive`]): tendon `i` runs along diagonal `i` of every module; its
+//!   length is the sum of those diagonals. A position-servoed winch on an elastic line: tension
+//!   `k (L - L_w)` while taut, zero when slack (never a push), at most the motor's capacity;
+//!   the servo's integral action retracts the winch until a taut tendon sits exactly at its
+//!   command, so a settled state is the minimum-energy model's equilibrium with the tendon
+//!   rows active (tested to 0.01 mm). The line's rank-one coupling of N diagonals is put into
+//!   each diagonal's implicit stiffness as N times the line stiffness (a bound of the true
+//!   Jacobian, which keeps the stiff line stable on light plates).
+//! * **Central tendon** ([`Routing::Central`]): one tendon through the joint-plane centres
+//!   (Eq. 2.9), binary SVJs through [`Sim::set_rigid`] (a rigid SVJ holds its present length).
+//! * **Contacts**: plates are prisms, links are capsules (each half on the plate it ends at),
+//!   against the ground, obstacles (planes, boxes) and other plates; friction settable.
+//! * **Time**: physics step 0.01 s, control step 10 physics steps (section 4.3), 10 rapier
+//!   substeps of 8 Gauss-Seidel sweeps each.
+//!
+//! # Defaults (the thesis prints none of these)
+//!
+//! | quantity | default |
+//! | --- | --- |
+//! | plate mass | 0.020 kg ([`config::DEFAULT_PLATE_MASS_KG`]) |
+//! | link mass | 0.002 kg ([`config::DEFAULT_LINK_MASS_KG`]) |
+//! | tendon line stiffness / damping | 2e4 N/m / 20 N·s/m |
+//! | winch servo integral gain | 10 1/s |
+//! | tendon force limit | 400 N (the buckling load `4k/b_ini` of a k = 2.5 N·m/rad diagonal is 190 N) |
+//! | SVJ damping along a diagonal | 2 N·s/m |
+//! | friction | 0.5 |
+//!
+//! # Failure is an error
+//!
+//! A step that produces a non-finite pose, a plate faster than 10 m/s, a rigid link more
+//! than 1 mm off its length ([`sim::MAX_LINK_DRIFT_M`]) or plates that no module shape fits
+//! returns [`SimError::Unstable`] with the step and the reason.
+//!
+//! # Known limits
+//!
+//! Random commands hold (10,000 control steps) for N = 2 with and without payload and contact
+//! and for N = 4-5 without payload or contact. With the 0.2 kg payload on 4-5 modules of
+//! mixed stiffness, or with ground and wall contact on 4-5 modules, some seeds exceed the
+//! drift bound after tens of seconds of random motion (the Gauss-Seidel solve of many stiff
+//! joints on light plates); the run then stops with the error above.
+
+pub mod config;
+pub mod error;
+pub mod sim;
+pub mod state;
+
+pub use config::{ModuleMass, Payload, Routing, SimConfig, SolverSettings, TendonDrive};
+pub use error::{Result, SimError};
+pub use sim::Sim;
+pub use state::{ModuleState, SimState};
