@@ -4,20 +4,15 @@
 use reconf_origami::geometry::alternating_stack;
 use reconf_sim::{Payload, Sim, SimConfig, SimError};
 
+mod common;
+use common::settle_at;
+
 fn settled(n: usize, s: &[f64], d: [f64; 3], gravity: bool) -> Sim {
     let mut config = SimConfig::new(alternating_stack(n, 0.05).expect("stack"));
     config.gravity = gravity;
     let mut sim = Sim::new(config).expect("sim");
     sim.reset(s).expect("reset");
-    let mut c = [0.0; 3];
-    while c != d {
-        for i in 0..3 {
-            c[i] += (d[i] - c[i]).clamp(-1e-3, 1e-3);
-        }
-        sim.set_command(c).expect("command");
-        sim.control_step().expect("stable");
-    }
-    assert!(sim.settle(600).expect("stable"));
+    assert!(settle_at(&mut sim, d));
     sim
 }
 

@@ -10,28 +10,8 @@ use reconf_origami::geometry::alternating_stack;
 use reconf_origami::{Method, ThreeTendonSolver};
 use reconf_sim::{Sim, SimConfig};
 
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
-/// Settles `sim` at `d` (m), reached at 1 mm per control step.
-fn settle_at(sim: &mut Sim, d: [f64; 3]) -> bool {
-    let mut c = [0.0; 3];
-    while c != d {
-        for i in 0..3 {
-            c[i] += (d[i] - c[i]).clamp(-1e-3, 1e-3);
-        }
-        sim.set_command(c).expect("command");
-        sim.control_step().expect("stable");
-    }
-    sim.settle(600).expect("stable")
-}
+mod common;
+use common::{Rng, settle_at};
 
 #[test]
 fn settled_shapes_match_the_minimum_energy_model() {

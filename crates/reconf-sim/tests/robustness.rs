@@ -13,15 +13,8 @@ use reconf_origami::collision::Obstacle;
 use reconf_origami::geometry::alternating_stack;
 use reconf_sim::{Payload, Sim, SimConfig};
 
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+mod common;
+use common::Rng;
 
 fn run(n: usize, payload: bool, contact: bool, steps: usize, seed: u64) -> f64 {
     let mut config = SimConfig::new(alternating_stack(n, 0.05).expect("stack"));
