@@ -1,24 +1,10 @@
 //! `reconf-cli solve-shape` and `enumerate-shapes` from the outside: the JSON interface
 //! scripts rely on, batch mode, exit codes.
 
-use std::io::Write as _;
-
 use serde_json::Value;
 
 mod common;
-use common::{cli, json};
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
-}
-
-fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("reconf-origami-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(name);
-    std::fs::File::create(&path).and_then(|mut f| f.write_all(text.as_bytes())).expect("write");
-    path
-}
+use common::{cli, floats, json, temp_file};
 
 const STACK: &str = r#"
 [[modules]]

@@ -2,18 +2,10 @@
 //! implausible parameters.
 
 mod common;
-use common::{cli, json};
+use common::{cli, json, temp_file};
 
 fn stderr(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn temp(name: &str, text: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("reconf-rough-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    let path = dir.join(name);
-    std::fs::write(&path, text).expect("write");
-    path
 }
 
 const PNG_MAGIC: &[u8] = b"\x89PNG\r\n\x1a\n";
@@ -102,19 +94,21 @@ fn huge_values_print_readably_in_errors() {
 
 #[test]
 fn implausible_parameters_are_refused() {
-    let module = temp("huge.toml", "l_t_mm = 1e308\nl_e_mm = 1e308\n");
+    let module = temp_file("huge.toml", "l_t_mm = 1e308\nl_e_mm = 1e308\n");
     let out =
         cli(&["forward-el", "--module", module.to_str().expect("path"), "--theta-in-deg", "-30", "--lc-mm", "25"]);
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stdout));
     assert!(stderr(&out).contains("at most 1000 mm"), "{}", stderr(&out));
     let out = cli(&["forward-el", "--set", "k_b_mj=1e9", "--theta-in-deg", "-30", "--lc-mm", "25"]);
     assert_eq!(out.status.code(), Some(2));
-    let stack =
-        temp("far.toml", "[[modules]]\nchirality = \"CW\"\nbottom_joints_mm = [[1e9, 0, 0], [0, 1, 0], [0, 0, 1]]\n");
+    let stack = temp_file(
+        "far.toml",
+        "[[modules]]\nchirality = \"CW\"\nbottom_joints_mm = [[1e9, 0, 0], [0, 1, 0], [0, 0, 1]]\n",
+    );
     let out = cli(&["solve-shape", "--stack", stack.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "3"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("within 1 m"), "{}", stderr(&out));
-    let offset = temp("offset.toml", "[[modules]]\nchirality = \"CW\"\nplate_offset_mm = 5e6\n");
+    let offset = temp_file("offset.toml", "[[modules]]\nchirality = \"CW\"\nplate_offset_mm = 5e6\n");
     let out = cli(&["solve-shape", "--stack", offset.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "3"]);
     assert_eq!(out.status.code(), Some(2));
     let out = cli(&[

@@ -1,24 +1,10 @@
 //! `reconf-cli simulate` from the outside: the JSON and CSV interface, settling against
 //! `solve-shape --tendons three`, scripts, random commands and exit codes.
 
-use std::io::Write as _;
-
 use serde_json::Value;
 
 mod common;
-use common::{cli, json};
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
-}
-
-fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("reconf-simulate-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(name);
-    std::fs::File::create(&path).and_then(|mut f| f.write_all(text.as_bytes())).expect("write");
-    path
-}
+use common::{cli, floats, json, temp_file};
 
 #[test]
 fn settled_state_matches_solve_shape() {

@@ -4,6 +4,7 @@
 use ::nalgebra::{Matrix3, Vector3};
 use rapier3d_f64::glamx::{DMat3, DQuat};
 use rapier3d_f64::prelude::*;
+use reconf_origami::chain::compose_chain;
 use reconf_origami::collision::Obstacle;
 use reconf_origami::pose::rotation_from_euler_xyz;
 use reconf_origami::{ElasticModel, ModuleGeometry, ModuleShape, Pose as OPose};
@@ -159,12 +160,8 @@ impl Sim {
         let n = config.modules.len();
         let frames: Vec<ModuleFrame> = config.modules.iter().map(ModuleFrame::new).collect();
         let rest_shapes: Vec<ModuleShape> = config.modules.iter().map(|g| g.rest_shape()).collect();
-        let mut rest_poses = Vec::with_capacity(n);
-        let mut acc = OPose::IDENTITY;
-        for (g, s) in config.modules.iter().zip(&rest_shapes) {
-            acc = acc.compose(&g.outer_pose(s));
-            rest_poses.push(acc);
-        }
+        let rest_poses: Vec<OPose> =
+            compose_chain(&config.modules, &rest_shapes).iter().map(|r| r.top_in_base).collect();
         let mut sim = Sim {
             world: PhysicsWorld::new(),
             base: RigidBodyHandle::invalid(),
@@ -184,6 +181,8 @@ impl Sim {
             config,
         };
         sim.state.shapes = sim.rest_shapes.clone();
+        sim.state.tendon_rest_m = [0, 1, 2].map(|i| sim.frames.iter().map(|f| f.b_ini[i]).sum());
+        sim.state.central_rest_m = sim.config.modules.iter().map(|g| g.rest_pose().translation.norm()).sum();
         sim.build()?;
         sim.refresh_state(0.0);
         Ok(sim)
@@ -275,36 +274,19 @@ impl Sim {
             }
             let f = &self.frames[k];
             for v in 0..3 {
-                let joint = GenericJointBuilder::new(JointAxesMask::empty())
-                    .coupled_axes(JointAxesMask::LIN_AXES)
-                    .local_anchor1(gv(&f.bottom[v]))
-                    .local_anchor2(gv(&f.top[v]))
-                    .motor_position(JointAxis::LinX, f.vertical[v], VERTICAL_STIFFNESS, VERTICAL_DAMPING)
-                    .motor_model(JointAxis::LinX, MotorModel::ForceBased)
-                    .build();
-                world.insert_impulse_joint(below, body, joint);
+                let joint =
+                    distance_joint(&f.bottom[v], &f.top[v], f.vertical[v], VERTICAL_STIFFNESS, VERTICAL_DAMPING);
+                world.insert_impulse_joint(below, body, joint.build());
             }
             let diagonal = [0, 1, 2].map(|i| {
                 let (pb, qt) = g.diagonal_ends(i);
-                let joint = GenericJointBuilder::new(JointAxesMask::empty())
-                    .coupled_axes(JointAxesMask::LIN_AXES)
-                    .local_anchor1(gv(&f.bottom[pb]))
-                    .local_anchor2(gv(&f.top[qt]))
-                    .limits(JointAxis::LinX, [f.fold, f.b_ini[i]])
-                    .motor_position(JointAxis::LinX, f.b_ini[i], 0.0, 0.0)
-                    .motor_model(JointAxis::LinX, MotorModel::ForceBased)
-                    .build();
-                world.insert_impulse_joint(below, body, joint)
+                let joint = distance_joint(&f.bottom[pb], &f.top[qt], f.b_ini[i], 0.0, 0.0)
+                    .limits(JointAxis::LinX, [f.fold, f.b_ini[i]]);
+                world.insert_impulse_joint(below, body, joint.build())
             });
             let central = (cfg.routing == Routing::Central).then(|| {
-                let joint = GenericJointBuilder::new(JointAxesMask::empty())
-                    .coupled_axes(JointAxesMask::LIN_AXES)
-                    .local_anchor1(gv(&f.centre_bottom))
-                    .local_anchor2(gv(&f.centre_top))
-                    .motor_position(JointAxis::LinX, g.rest_pose().translation.norm(), 0.0, 0.0)
-                    .motor_model(JointAxis::LinX, MotorModel::ForceBased)
-                    .build();
-                world.insert_impulse_joint(below, body, joint)
+                let joint = distance_joint(&f.centre_bottom, &f.centre_top, g.rest_pose().translation.norm(), 0.0, 0.0);
+                world.insert_impulse_joint(below, body, joint.build())
             });
             self.joints.push(ModuleJoints { diagonal, central });
             if contacts {
@@ -404,10 +386,17 @@ impl Sim {
     pub fn command_limit(&self) -> [f64; 3] {
         match self.config.routing {
             Routing::ThreeTendons => [0, 1, 2].map(|i| self.frames.iter().map(|f| f.b_ini[i] - f.fold).sum()),
-            Routing::Central => {
-                let total = self.config.modules.iter().map(|g| g.rest_pose().translation.norm()).sum();
-                [total, 0.0, 0.0]
-            }
+            Routing::Central => [self.state.central_rest_m, 0.0, 0.0],
+        }
+    }
+
+    /// How much longer tendon `i` is than commanded, m (positive: the line is stretched or
+    /// the winch still has to wind in). The central tendon is entry 0.
+    fn tendon_error(&self, i: usize) -> f64 {
+        let s = &self.state;
+        match self.config.routing {
+            Routing::Central => s.central_length_m - (s.central_rest_m - self.command[0]),
+            Routing::ThreeTendons => s.tendon_lengths_m[i] - (s.tendon_rest_m[i] - self.command[i]),
         }
     }
 
@@ -446,20 +435,11 @@ impl Sim {
             let before = self.state.tensions_n;
             self.step()?;
             let s = &self.state;
-            let central = self.config.routing == Routing::Central;
             let mut still = s.max_speed_m_s < SETTLE_SPEED_M_S;
             for (i, was) in before.iter().enumerate() {
                 still &= (s.tensions_n[i] - was).abs() < SETTLE_TENSION_N;
-                let length_error = if central {
-                    if i > 0 {
-                        continue;
-                    }
-                    s.central_length_m - (s.central_rest_m - self.command[0])
-                } else {
-                    s.tendon_lengths_m[i] - (s.tendon_rest_m[i] - self.command[i])
-                };
                 if s.tensions_n[i] > 0.0 && s.tensions_n[i] < self.config.tendon.max_tension_n {
-                    still &= length_error.abs() < SETTLE_LENGTH_M;
+                    still &= self.tendon_error(i).abs() < SETTLE_LENGTH_M;
                 }
             }
             calm = if still { calm + 1 } else { 0 };
@@ -481,9 +461,7 @@ impl Sim {
         let mut tension = [0.0; 3];
         let tendons = if central { 1 } else { 3 };
         for i in 0..tendons {
-            let rest = if central { self.state.central_rest_m } else { self.state.tendon_rest_m[i] };
-            let length = if central { self.state.central_length_m } else { self.state.tendon_lengths_m[i] };
-            let error = length - (rest - self.command[i]);
+            let error = self.tendon_error(i);
             let cap = drive.max_tension_n / drive.line_stiffness_n_per_m;
             let stretch = error + self.retraction[i];
             if stretch > 0.0 {
@@ -554,14 +532,13 @@ impl Sim {
         self.place_link_colliders();
         self.world.step();
         self.step_count += 1;
-        let t = self.step_count as f64 * dt;
         self.refresh_state(dt);
-        self.check(t)
+        self.check()
     }
 
-    fn check(&self, t: f64) -> Result<()> {
+    fn check(&self) -> Result<()> {
         let s = &self.state;
-        let fail = |reason: String| Err(SimError::Unstable { step: self.step_count, time_s: t, reason });
+        let fail = |reason: String| Err(SimError::Unstable { step: self.step_count, time_s: s.time_s, reason });
         if !s.is_finite() {
             return fail("a plate pose or velocity is not finite".into());
         }
@@ -631,10 +608,8 @@ impl Sim {
         let mut max_speed: f64 = 0.0;
         let mut drift: f64 = 0.0;
         let mut lengths = [0.0; 3];
-        let mut rest = [0.0; 3];
         let mut energy = 0.0;
         let mut central_length = 0.0;
-        let mut central_rest = 0.0;
         let mut kinetic = 0.0;
         s.kinematics_lost = false;
         let mut below = match self.world.bodies.get(self.base) {
@@ -655,13 +630,12 @@ impl Sim {
                 let len = (x.transform_point(gv(&f.top[v])) - below.transform_point(gv(&f.bottom[v]))).length();
                 drift = drift.max((len - f.vertical[v]).abs());
             }
-            for i in 0..3 {
+            for (i, length) in lengths.iter_mut().enumerate() {
                 let (p, q) = g.diagonal_ends(i);
                 let b = (x.transform_point(gv(&f.top[q])) - below.transform_point(gv(&f.bottom[p]))).length();
                 m.diagonals_m[i] = b;
                 m.svj_angles_rad[i] = g.svj_bend_angle(i, b);
-                lengths[i] += b;
-                rest[i] += f.b_ini[i];
+                *length += b;
                 if let Some(lock) = self.locked[k][i] {
                     drift = drift.max((b - lock).abs());
                 }
@@ -669,8 +643,8 @@ impl Sim {
             m.centre_distance_m =
                 (x.transform_point(gv(&f.centre_top)) - below.transform_point(gv(&f.centre_bottom))).length();
             central_length += m.centre_distance_m;
-            central_rest += g.rest_pose().translation.norm();
-            let b = m.diagonals_m.map(|d| d.min(f.b_ini[0].max(f.b_ini[1]).max(f.b_ini[2])));
+            // A diagonal a hair past its rope limit counts as straight.
+            let b = [0, 1, 2].map(|i| m.diagonals_m[i].min(f.b_ini[i]));
             match self.elastic[k].load(g, &self.stiffness[k], &b, &s.shapes[k]) {
                 Some(load) => {
                     s.shapes[k] = load.shape;
@@ -690,14 +664,29 @@ impl Sim {
         s.max_speed_m_s = max_speed;
         s.link_drift_m = drift;
         s.tendon_lengths_m = lengths;
-        s.tendon_rest_m = rest;
         s.central_length_m = central_length;
-        s.central_rest_m = central_rest;
         s.tendon_speed_m_s = if dt > 0.0 { [0, 1, 2].map(|i| (lengths[i] - prev_lengths[i]) / dt) } else { [0.0; 3] };
         s.energy_j = energy;
         s.kinetic_j = kinetic;
         s.contacts = self.world.narrow_phase.contact_pairs().filter(|p| p.has_any_active_contact()).count();
     }
+}
+
+/// A joint on the distance between two anchors (each in its body's frame) with a force-based
+/// position motor on that distance: the one kind of joint the model uses.
+fn distance_joint(
+    anchor1: &Vector3<f64>,
+    anchor2: &Vector3<f64>,
+    target: f64,
+    stiffness: f64,
+    damping: f64,
+) -> GenericJointBuilder {
+    GenericJointBuilder::new(JointAxesMask::empty())
+        .coupled_axes(JointAxesMask::LIN_AXES)
+        .local_anchor1(gv(anchor1))
+        .local_anchor2(gv(anchor2))
+        .motor_position(JointAxis::LinX, target, stiffness, damping)
+        .motor_model(JointAxis::LinX, MotorModel::ForceBased)
 }
 
 /// Mass properties of a plate-like lumped part: a disc of radius `r` at height `z`.

@@ -1,4 +1,5 @@
 //! Running the built `reconf-cli` binary from the integration tests.
+#![allow(dead_code)] // each test binary uses its own subset
 
 use std::process::{Command, Output};
 
@@ -14,4 +15,18 @@ pub fn json(args: &[&str]) -> Value {
     let out = cli(args);
     assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("one JSON document")
+}
+
+/// The numbers of a JSON array.
+pub fn floats(v: &Value) -> Vec<f64> {
+    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+}
+
+/// Writes `text` to `name` in a temporary folder of this test binary and process.
+pub fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("reconf-{}-{}", env!("CARGO_CRATE_NAME"), std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write");
+    path
 }
