@@ -72,6 +72,10 @@ pub struct SimulateArgs {
     /// Output format: one row per control step (table, csv) or `{"steps", "final"}` (json).
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
+    /// Also write the same stack (geometry, masses, stiffness, payload, gravity) as a MuJoCo
+    /// MJCF model, the thesis's kind of model (section 4.3), for side-by-side runs.
+    #[arg(long, value_name = "FILE.xml")]
+    pub export_mjcf: Option<PathBuf>,
     /// Plot the end-effector track (x-z, x-y) and the tensions against time (.svg or .png).
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
@@ -233,6 +237,11 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
     config.friction = args.friction;
     config.tendon.max_tension_n = args.max_tension_n;
     config.obstacles = args.stack.obstacles()?;
+    if let Some(path) = &args.export_mjcf {
+        let xml = reconf_sim::mjcf::mjcf(&config, &stiffness, &reconf_sim::mjcf::MjcfOptions::default())
+            .map_err(sim_error)?;
+        std::fs::write(path, xml).with_context(|| format!("writing {}", path.display()))?;
+    }
     let mut sim = Sim::new(config).map_err(sim_error)?;
     sim.reset(&stiffness).map_err(sim_error)?;
     let limit = sim.command_limit();

@@ -63,6 +63,7 @@
 
 pub mod config;
 pub mod error;
+pub mod mjcf;
 pub mod sim;
 pub mod state;
 

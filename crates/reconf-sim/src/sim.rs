@@ -425,20 +425,24 @@ impl Sim {
 
     /// Holds the command and steps until the stack is at rest, for at most
     /// `max_control_steps` control steps; `true` when it settled. At rest means, for
-    /// [`SETTLE_STEPS`] physics steps in a row: every plate slower than [`SETTLE_SPEED_M_S`],
+    /// [`SETTLE_STEPS`] physics steps in a row: every plate moving slower than
+    /// [`SETTLE_SPEED_M_S`] (by how far it moved in the step),
     /// every tendon's tension changing by less than [`SETTLE_TENSION_N`] per step and every
-    /// taut tendon within [`SETTLE_LENGTH_M`] of its commanded length (the servo has
-    /// finished). Speed alone can mislead: a stalled solver reports speed with no motion.
+    /// tendon whose servo has wound in within [`SETTLE_LENGTH_M`] of its commanded length
+    /// (the servo has finished). The bodies' reported velocities would mislead: under gravity the solver
+    /// leaves about 0.2 mm/s in them while the poses no longer change.
     pub fn settle(&mut self, max_control_steps: usize) -> Result<bool> {
         let mut calm = 0;
         for _ in 0..max_control_steps * STEPS_PER_CONTROL {
             let before = self.state.tensions_n;
             self.step()?;
             let s = &self.state;
-            let mut still = s.max_speed_m_s < SETTLE_SPEED_M_S;
+            let mut still = s.max_motion_m_s < SETTLE_SPEED_M_S;
             for (i, was) in before.iter().enumerate() {
                 still &= (s.tensions_n[i] - was).abs() < SETTLE_TENSION_N;
-                if s.tensions_n[i] > 0.0 && s.tensions_n[i] < self.config.tendon.max_tension_n {
+                // A servo still winding (or paying out) has not finished; one at its motor's
+                // limit or with nothing wound in holds whatever the line gives.
+                if self.retraction[i] > 0.0 && s.tensions_n[i] < self.config.tendon.max_tension_n {
                     still &= self.tendon_error(i).abs() < SETTLE_LENGTH_M;
                 }
             }
@@ -606,6 +610,7 @@ impl Sim {
         s.command_m = self.command;
         let prev_lengths = s.tendon_lengths_m;
         let mut max_speed: f64 = 0.0;
+        let mut motion: f64 = 0.0;
         let mut drift: f64 = 0.0;
         let mut lengths = [0.0; 3];
         let mut energy = 0.0;
@@ -625,7 +630,11 @@ impl Sim {
             let f = &self.frames[k];
             let g = &self.config.modules[k];
             let m = &mut s.modules[k];
-            m.pose = npose(&x);
+            let pose = npose(&x);
+            if dt > 0.0 {
+                motion = motion.max((pose.translation - m.pose.translation).norm() / dt);
+            }
+            m.pose = pose;
             for v in 0..3 {
                 let len = (x.transform_point(gv(&f.top[v])) - below.transform_point(gv(&f.bottom[v]))).length();
                 drift = drift.max((len - f.vertical[v]).abs());
@@ -662,6 +671,7 @@ impl Sim {
             s.end_effector_velocity_m_s = nv(top.linvel());
         }
         s.max_speed_m_s = max_speed;
+        s.max_motion_m_s = motion;
         s.link_drift_m = drift;
         s.tendon_lengths_m = lengths;
         s.central_length_m = central_length;

@@ -55,8 +55,10 @@ pub struct SimState {
     pub energy_j: f64,
     /// Kinetic energy of the plates, J.
     pub kinetic_j: f64,
-    /// Fastest plate, m/s.
+    /// Fastest plate by its reported velocity, m/s.
     pub max_speed_m_s: f64,
+    /// Fastest plate by how far its origin moved in the last step, m/s.
+    pub max_motion_m_s: f64,
     /// Largest deviation of a rigid link (vertical or locked diagonal) from its length, m.
     pub link_drift_m: f64,
     /// Collider pairs in contact.
@@ -92,6 +94,7 @@ impl SimState {
             energy_j: 0.0,
             kinetic_j: 0.0,
             max_speed_m_s: 0.0,
+            max_motion_m_s: 0.0,
             link_drift_m: 0.0,
             contacts: 0,
             kinematics_lost: false,

@@ -103,3 +103,28 @@ fn a_sim_can_move_to_another_thread() {
     fn assert_send<T: Send>() {}
     assert_send::<Sim>();
 }
+
+#[test]
+fn settles_under_gravity_too() {
+    // The bodies keep a small reported velocity under gravity once the poses stop changing;
+    // settling is judged on the motion.
+    let sim = settled(2, &[2.5, 1.0, 1.0, 0.5, 1.0, 1.0], [10e-3, 0.0, 0.0], true);
+    assert!(sim.state().max_motion_m_s < 1e-5);
+}
+
+#[test]
+fn the_mjcf_peer_model_has_the_thesis_topology() {
+    let config = SimConfig::new(alternating_stack(2, 0.0).expect("stack"));
+    let xml = reconf_sim::mjcf::mjcf(&config, &[1.0; 6], &reconf_sim::mjcf::MjcfOptions::default()).expect("mjcf");
+    // Per module: 3 verticals, 3 diagonals of 2 halves, 1 plate; 5 loop closures.
+    assert_eq!(xml.matches("<body ").count(), 2 * 10);
+    assert_eq!(xml.matches("<body ").count(), xml.matches("</body>").count());
+    assert_eq!(xml.matches("<connect ").count(), 2 * 5);
+    assert_eq!(xml.matches("<spatial ").count(), 3);
+    // Tension only: the actuators' force range ends at zero.
+    assert_eq!(xml.matches("forcerange=\"-400 0\"").count(), 3);
+    assert!(matches!(
+        reconf_sim::mjcf::mjcf(&config, &[1.0; 5], &reconf_sim::mjcf::MjcfOptions::default()),
+        Err(SimError::InvalidParameter(_))
+    ));
+}
