@@ -53,13 +53,19 @@
 //! than 1 mm off its length ([`sim::MAX_LINK_DRIFT_M`]) or plates that no module shape fits
 //! returns [`SimError::Unstable`] with the step and the reason.
 //!
-//! # Known limits
+//! # Substeps
 //!
-//! Random commands hold (10,000 control steps) for N = 2 with and without payload and contact
-//! and for N = 4-5 without payload or contact. With the 0.2 kg payload on 4-5 modules of
-//! mixed stiffness, or with ground and wall contact on 4-5 modules, some seeds exceed the
-//! drift bound after tens of seconds of random motion (the Gauss-Seidel solve of many stiff
-//! joints on light plates); the run then stops with the error above.
+//! Under heavy tendon loads with the stack leaning on an obstacle, 10 substeps leave the
+//! rigid links drifting by up to a millimetre (more Gauss-Seidel sweeps, stiffer or softer
+//! contacts, heavier plates and friction do not change it; shorter substeps do). While any
+//! rigid link is more than 0.1 mm off, steps take four times the substeps, until it is back
+//! under 0.05 mm: quiet steps stay cheap.
+//!
+//! # The MuJoCo peer
+//!
+//! [`mjcf::mjcf`] writes the same stack as the thesis's kind of MuJoCo model (links as bodies
+//! on ball joints, SVJ ball joints with stiffness, `connect` equalities, spatial tendons with
+//! tension-only position actuators); `benches/mujoco_peer.py` steps both.
 
 pub mod config;
 pub mod error;

@@ -37,6 +37,9 @@ const LOCK_N_PER_M: f64 = 1.0e7;
 const RELEASE_SPEED_M_S: f64 = 0.05;
 /// A diagonal within this of its rest length counts as straight, m.
 const STRAIGHT_M: f64 = 1e-6;
+/// Link drift above which the next steps take [`REFINE_FACTOR`] times the substeps, m.
+const DRIFT_REFINE_M: f64 = 0.1e-3;
+const REFINE_FACTOR: usize = 4;
 /// A slack tendon this close to taut keeps its line stiffness in the implicit model, m.
 const TAUT_MARGIN_M: f64 = 0.5e-3;
 /// Stiffness and damping of the position motors that keep the verticals at their length:
@@ -534,6 +537,16 @@ impl Sim {
             }
         }
         self.place_link_colliders();
+        // Rigid links drift under heavy loads in contact; more, shorter substeps bring them
+        // back. Used only while the drift is large, so that quiet steps stay cheap.
+        let base = self.config.solver.substeps;
+        let drift = self.state.link_drift_m;
+        let p = &mut self.world.integration_parameters;
+        if drift > DRIFT_REFINE_M {
+            p.num_solver_iterations = REFINE_FACTOR * base;
+        } else if drift < 0.5 * DRIFT_REFINE_M {
+            p.num_solver_iterations = base;
+        }
         self.world.step();
         self.step_count += 1;
         self.refresh_state(dt);

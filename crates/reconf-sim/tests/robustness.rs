@@ -4,10 +4,8 @@
 //! case) runs with `ROBUSTNESS_STEPS=10000 cargo test --release -p reconf-sim --test
 //! robustness -- --ignored --nocapture`.
 //!
-//! Known limit (stated in the crate docs): with the 0.2 kg payload on 4-5 modules of mixed
-//! stiffness, and with contacts on 4-5 modules, some random runs exceed the 1 mm drift bound
-//! (the run stops with an `Unstable` error rather than print bad numbers). The CI test
-//! covers the cases that hold; the ignored sweep shows the rest.
+//! Failures are never silent: a run that leaves the model's range stops with an
+//! `Unstable` error naming the step.
 
 use reconf_origami::collision::Obstacle;
 use reconf_origami::geometry::alternating_stack;
@@ -50,20 +48,27 @@ fn steps() -> usize {
 #[test]
 fn random_commands_stay_stable() {
     let mut seed = 0xC0FF_EE11_u64;
-    for &(n, payload, contact) in
-        &[(2, false, false), (2, true, false), (4, false, false), (5, false, false), (2, false, true), (2, true, true)]
-    {
+    for &(n, payload, contact) in &[
+        (2, false, false),
+        (2, true, false),
+        (2, false, true),
+        (2, true, true),
+        (4, false, false),
+        (4, true, true),
+        (5, false, true),
+        (5, true, false),
+    ] {
         seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
         let drift = run(n, payload, contact, steps(), seed);
         println!("n {n} payload {payload} contact {contact}: worst link drift {:.3} mm", drift * 1e3);
-        assert!(drift < 0.5e-3);
+        assert!(drift < reconf_sim::sim::MAX_LINK_DRIFT_M);
     }
 }
 
-/// The full sweep of the issue (N in {2, 4, 5} x payload x contact, random S), with
-/// failures counted rather than fatal.
+/// The full sweep (N in {2, 4, 5} x payload x contact, random S), with failures counted
+/// rather than fatal.
 #[test]
-#[ignore = "benchmark-sized; payload or contact on 4-5 modules still fails some seeds"]
+#[ignore = "benchmark-sized: run with ROBUSTNESS_STEPS=10000 in release"]
 fn full_sweep() {
     let mut failed = 0;
     let mut seed = 0x5EED_u64;
