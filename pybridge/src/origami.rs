@@ -252,7 +252,9 @@ fn triple(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<[f64; 3]>> {
 }
 
 /// `{"kind": "plane", "point_mm": [..], "normal": [..]}` or
-/// `{"kind": "box", "centre_mm": [..], "half_extents_mm": [..], "euler_xyz_rad": [..]}`.
+/// `{"kind": "box", "centre_mm": [..], "half_extents_mm": [..], "euler_xyz_rad": [..]}` or
+/// `{"kind": "cylinder", "centre_mm": [..], "radius_mm": r, "half_height_mm": h,
+/// "euler_xyz_rad": [..]}` (axis along z before the rotation).
 fn obstacle(d: &Bound<'_, PyDict>) -> PyResult<Obstacle> {
     let kind: String = d
         .get_item("kind")?
@@ -270,8 +272,23 @@ fn obstacle(d: &Bound<'_, PyDict>) -> PyResult<Obstacle> {
             half_extents: mm(need("half_extents_mm")?),
             euler_xyz: triple(d, "euler_xyz_rad")?.unwrap_or([0.0; 3]),
         }),
+        "cylinder" => {
+            let scalar = |key: &str| -> PyResult<f64> {
+                d.get_item(key)?
+                    .ok_or_else(|| {
+                        errors::InvalidParameterError::new_err(format!("obstacle `cylinder` needs `{key}`"))
+                    })?
+                    .extract()
+            };
+            Ok(Obstacle::Cylinder {
+                centre: mm(need("centre_mm")?),
+                radius: scalar("radius_mm")? * MM,
+                half_height: scalar("half_height_mm")? * MM,
+                euler_xyz: triple(d, "euler_xyz_rad")?.unwrap_or([0.0; 3]),
+            })
+        }
         other => Err(errors::InvalidParameterError::new_err(format!(
-            "obstacle kind must be 'plane' or 'box', got {other:?}"
+            "obstacle kind must be 'plane', 'box' or 'cylinder', got {other:?}"
         ))),
     }
 }

@@ -99,6 +99,12 @@ def test_obstacles_report_collisions():
     assert bent["collision"] is True
     with pytest.raises(reconf.InvalidParameterError):
         origami.ThreeTendonChain(["CW"], obstacles=[{"kind": "sphere"}])
+    post = {"kind": "cylinder", "centre_mm": [-30.0, 0.0, 100.0], "radius_mm": 10.0, "half_height_mm": 30.0}
+    chain = origami.ThreeTendonChain(["CW", "CCW"], obstacles=[post])
+    assert chain.solve(np.ones(6), np.zeros(3))["collision"] is False
+    assert chain.solve(np.ones(6), np.array([30.0, 0.0, 0.0]))["collision"] is True
+    with pytest.raises(reconf.InvalidParameterError):
+        origami.ThreeTendonChain(["CW"], obstacles=[{"kind": "cylinder", "centre_mm": [0.0, 0.0, 0.0]}])
 
 
 def test_every_command_gets_an_answer_on_a_walk():

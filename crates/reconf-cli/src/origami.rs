@@ -112,8 +112,9 @@ struct ModuleEntry {
 }
 
 /// `[[obstacles]]` in a stack file: `kind = "plane"` with `point_mm` and `normal` (towards
-/// the free side), or `kind = "box"` with `centre_mm`, `half_extents_mm` and optional
-/// `euler_xyz_rad`.
+/// the free side), `kind = "box"` with `centre_mm`, `half_extents_mm` and optional
+/// `euler_xyz_rad`, or `kind = "cylinder"` with `centre_mm`, `radius_mm`, `half_height_mm`
+/// and optional `euler_xyz_rad` (axis along z before the rotation).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ObstacleEntry {
@@ -128,6 +129,10 @@ struct ObstacleEntry {
     half_extents_mm: Option<[f64; 3]>,
     #[serde(default)]
     euler_xyz_rad: Option<[f64; 3]>,
+    #[serde(default)]
+    radius_mm: Option<f64>,
+    #[serde(default)]
+    half_height_mm: Option<f64>,
 }
 
 impl ObstacleEntry {
@@ -145,7 +150,18 @@ impl ObstacleEntry {
                 half_extents: mm3(need(self.half_extents_mm, "half_extents_mm")?),
                 euler_xyz: self.euler_xyz_rad.unwrap_or([0.0; 3]),
             }),
-            other => Err(invalid(format!("obstacle kind must be `plane` or `box`, got `{other}`"))),
+            "cylinder" => {
+                let scalar = |v: Option<f64>, name: &str| {
+                    v.ok_or_else(|| invalid(format!("obstacle `cylinder` needs `{name}`")))
+                };
+                Ok(Obstacle::Cylinder {
+                    centre: mm3(need(self.centre_mm, "centre_mm")?),
+                    radius: scalar(self.radius_mm, "radius_mm")? * MM,
+                    half_height: scalar(self.half_height_mm, "half_height_mm")? * MM,
+                    euler_xyz: self.euler_xyz_rad.unwrap_or([0.0; 3]),
+                })
+            }
+            other => Err(invalid(format!("obstacle kind must be `plane`, `box` or `cylinder`, got `{other}`"))),
         }
     }
 }
@@ -902,12 +918,28 @@ fn plot_stack(path: &Path, modules: &[ModuleGeometry], row: &Row) -> Result<()> 
 }
 
 fn draw_stack(svg: &mut String, modules: &[ModuleGeometry], row: &Row) -> Result<()> {
-    let joints = stack_joints(modules, &row.shapes);
-    let all: Vec<[f64; 3]> = joints.iter().flat_map(|(b, t)| b.iter().chain(t.iter()).copied()).collect();
-    let span = all.iter().flat_map(|p| p.iter().map(|v| v.abs())).fold(10.0, f64::max) * 1.1;
     let root = SVGBackend::with_string(svg, (1000, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_err)?;
-    let (left, right) = root.split_horizontally(500);
+    draw_stack_on(&root, modules, &row.shapes, row.end_effector_mm())?;
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// The stack's links (vertical black, diagonal red) and plates (blue) in front (x-z) and top
+/// (x-y) views side by side on `root`, the end effector `ee_mm` in green.
+pub(crate) fn draw_stack_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    modules: &[ModuleGeometry],
+    shapes: &[ModuleShape],
+    ee_mm: [f64; 3],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let joints = stack_joints(modules, shapes);
+    let all: Vec<[f64; 3]> = joints.iter().flat_map(|(b, t)| b.iter().chain(t.iter()).copied()).collect();
+    let span = all.iter().flat_map(|p| p.iter().map(|v| v.abs())).fold(10.0, f64::max) * 1.1;
+    let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
     for (area, (ia, ib), title) in
         [(left, (0usize, 2usize), "front view (x-z, mm)"), (right, (0, 1), "top view (x-y, mm)")]
     {
@@ -935,10 +967,9 @@ fn draw_stack(svg: &mut String, modules: &[ModuleGeometry], row: &Row) -> Result
                 chart.draw_series(LineSeries::new(d, RED)).map_err(plot_err)?;
             }
         }
-        let ee = row.end_effector_mm();
+        let ee = ee_mm;
         chart.draw_series(std::iter::once(Circle::new((ee[ia], ee[ib]), 4, GREEN.filled()))).map_err(plot_err)?;
     }
-    root.present().map_err(plot_err)?;
     Ok(())
 }
 

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use plotters::prelude::*;
+use reconf_origami::ModuleGeometry;
 use reconf_origami::chain::compose_chain;
 use reconf_origami::geometry::MM;
 use reconf_sim::config::{PHYSICS_DT_S, STEPS_PER_CONTROL};
@@ -291,10 +292,10 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
             break;
         }
     }
-    if let Some(p) = &args.plot {
-        plot(p, &rows)?;
-    }
     let state = sim.state();
+    if let Some(p) = &args.plot {
+        plot(p, &rows, &modules, state)?;
+    }
     let results = compose_chain(&modules, &state.shapes);
     let ee_mm: [f64; 3] = [0, 1, 2].map(|k| (state.end_effector_m[k] / MM * 1e6).round() / 1e6);
     let tensions: [f64; 3] = state.tensions_n.map(|t| (t * 1e6).round() / 1e6);
@@ -366,13 +367,18 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
     print(&out)
 }
 
-fn plot(path: &Path, rows: &[Row]) -> Result<()> {
+/// Top: the end-effector track (front and top views) and the tensions against time; bottom:
+/// the final shape of the stack.
+fn plot(path: &Path, rows: &[Row], modules: &[ModuleGeometry], state: &SimState) -> Result<()> {
     let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("plotting failed: {e}");
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (1200, 420)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (1200, 900)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
-        let panels = root.split_evenly((1, 3));
+        let (upper, lower) = root.split_vertically(420);
+        let ee = [0, 1, 2].map(|k| state.end_effector_m[k] / MM);
+        crate::origami::draw_stack_on(&lower, modules, &state.shapes, ee)?;
+        let panels = upper.split_evenly((1, 3));
         let span = |f: &dyn Fn(&Row) -> f64| {
             let lo = rows.iter().map(f).fold(f64::INFINITY, f64::min);
             let hi = rows.iter().map(f).fold(f64::NEG_INFINITY, f64::max);

@@ -136,3 +136,33 @@ fn plot_is_written() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(std::fs::read_to_string(&path).expect("svg").contains("<svg"));
 }
+
+#[test]
+fn stack_file_obstacles_and_masses_are_used() {
+    let stack = temp_file(
+        "post.toml",
+        "[[modules]]\nchirality = \"CW\"\nplate_mass_kg = 0.03\n[[modules]]\nchirality = \"CCW\"\nlink_mass_kg = 0.001\n\
+         [[obstacles]]\nkind = \"cylinder\"\ncentre_mm = [-30, 0, 100]\nradius_mm = 10\nhalf_height_mm = 30\n",
+    );
+    let v = json(&[
+        "simulate",
+        "--stack",
+        stack.to_str().expect("path"),
+        "--tendon-mm",
+        "30,0,0",
+        "--settle",
+        "--steps",
+        "300",
+        "--gravity",
+        "off",
+        "--format",
+        "json",
+    ]);
+    let last = v["steps"].as_array().expect("steps").last().expect("row").clone();
+    assert!(last["contacts"].as_u64().expect("contacts") > 0);
+    assert!(floats(&v["final"]["end_effector_mm"])[0] > -10.0, "held back by the post");
+    let bad = temp_file("bad.toml", "[[modules]]\nchirality = \"CW\"\nplate_mass_kg = -1\n");
+    let out = cli(&["simulate", "--stack", bad.to_str().expect("path"), "--tendon-mm", "1,0,0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("plate_mass_kg"));
+}

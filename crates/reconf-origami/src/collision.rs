@@ -1,4 +1,4 @@
-//! Collision of a module chain with planar and box obstacles (the reaching task of section
+//! Collision of a module chain with planar, box and cylinder obstacles (the reaching task of section
 //! 4.2.2), with `parry3d` shapes.
 //!
 //! Parts: every plate as a triangular prism (the plate outline at its circumradius, from its
@@ -8,9 +8,9 @@
 //! 1's bottom plate).
 
 use nalgebra::Vector3;
-use parry3d_f64::math::{Pose as ParryPose, Vector as PVec};
+use parry3d_f64::math::{Matrix, Pose as ParryPose, Rotation, Vector as PVec};
 use parry3d_f64::query;
-use parry3d_f64::shape::{Capsule, ConvexPolyhedron, HalfSpace, Shape};
+use parry3d_f64::shape::{Capsule, ConvexPolyhedron, Cylinder, HalfSpace, Shape};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{OrigamiError, Result, finite, positive};
@@ -41,6 +41,28 @@ pub enum Obstacle {
         /// Orientation, X-Y-Z Euler angles (rad).
         euler_xyz: [f64; 3],
     },
+    /// A solid cylinder, its axis along its own z (before the rotation).
+    Cylinder {
+        /// Centre, m.
+        centre: [f64; 3],
+        /// Radius, m.
+        radius: f64,
+        /// Half the length along the axis, m.
+        half_height: f64,
+        /// Orientation, X-Y-Z Euler angles (rad).
+        euler_xyz: [f64; 3],
+    },
+}
+
+impl Obstacle {
+    /// Pose of a cylinder obstacle's parry shape (`Cylinder` runs along its y axis): the
+    /// centre, and the Euler rotation after turning y onto z.
+    pub fn cylinder_pose(centre: &[f64; 3], euler_xyz: &[f64; 3]) -> ParryPose {
+        let r = rotation_from_euler_xyz(*euler_xyz) * crate::pose::rot_x(std::f64::consts::FRAC_PI_2);
+        let col = |j: usize| PVec::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+        let q = Rotation::from_mat3(&Matrix::from_cols(col(0), col(1), col(2))).normalize();
+        ParryPose::from_parts(PVec::new(centre[0], centre[1], centre[2]), q)
+    }
 }
 
 /// Which part of the chain.
@@ -142,6 +164,7 @@ pub fn chain_parts(
 enum ObstacleShape {
     Plane(ParryPose, HalfSpace),
     Convex(ConvexPolyhedron),
+    Cylinder(ParryPose, Cylinder),
 }
 
 fn obstacle_shape(o: &Obstacle) -> Result<ObstacleShape> {
@@ -177,6 +200,16 @@ fn obstacle_shape(o: &Obstacle) -> Result<ObstacleShape> {
             }
             Ok(ObstacleShape::Convex(prism(&pts)?))
         }
+        Obstacle::Cylinder { centre, radius, half_height, euler_xyz } => {
+            let c = vec3("obstacle centre", centre)?;
+            positive("obstacle radius", radius)?;
+            positive("obstacle half height", half_height)?;
+            for a in euler_xyz {
+                finite("obstacle rotation", a)?;
+            }
+            let pose = Obstacle::cylinder_pose(&[c.x, c.y, c.z], &euler_xyz);
+            Ok(ObstacleShape::Cylinder(pose, Cylinder::new(half_height, radius)))
+        }
     }
 }
 
@@ -195,6 +228,7 @@ pub fn part_distances(
             let d = match &shape {
                 ObstacleShape::Plane(pose, half) => query::distance(pose, half, &ParryPose::IDENTITY, s.as_ref()),
                 ObstacleShape::Convex(c) => query::distance(&ParryPose::IDENTITY, c, &ParryPose::IDENTITY, s.as_ref()),
+                ObstacleShape::Cylinder(pose, c) => query::distance(pose, c, &ParryPose::IDENTITY, s.as_ref()),
             }
             .map_err(|_| OrigamiError::ImpossibleGeometry("unsupported shape pair in collision query".into()))?;
             out.push(PartDistance { obstacle: k, part: *part, distance: d.distance });
@@ -245,6 +279,21 @@ mod tests {
         let hits = collisions(&modules, &rest, &[inside], DEFAULT_LINK_RADIUS).expect("query");
         assert!(!hits.is_empty());
         assert!(!hits.iter().any(|h| matches!(h.part, Part::Plate { module: 1, top: true })));
+        // A vertical post 10 mm in radius whose surface is 20 mm from the stack's axis ...
+        let post = |x: f64, euler: [f64; 3]| Obstacle::Cylinder {
+            centre: [x * MM, 0.0, 50.0 * MM],
+            radius: 10.0 * MM,
+            half_height: 60.0 * MM,
+            euler_xyz: euler,
+        };
+        let d = part_distances(&modules, &rest, &[post(-50.0, [0.0; 3])], DEFAULT_LINK_RADIUS).expect("query");
+        let min = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
+        // ... clears the plates, whose vertices reach x = -13 mm: 40 - 13 = 27 mm.
+        assert!((min - 27.0 * MM).abs() < 1.5 * MM, "{min}");
+        // Laid along y (turned about x), the same cylinder lies across the stack's axis.
+        let across = post(0.0, [std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
+        assert!(!collisions(&modules, &rest, &[across], DEFAULT_LINK_RADIUS).expect("query").is_empty());
+        assert!(collisions(&modules, &rest, &[post(-50.0, [0.0; 3])], DEFAULT_LINK_RADIUS).expect("query").is_empty());
     }
 
     #[test]
@@ -255,6 +304,8 @@ mod tests {
         assert!(collisions(&modules, &rest, &[zero], DEFAULT_LINK_RADIUS).is_err());
         let flat = Obstacle::Cuboid { centre: [0.0; 3], half_extents: [0.0, 1.0, 1.0], euler_xyz: [0.0; 3] };
         assert!(collisions(&modules, &rest, &[flat], DEFAULT_LINK_RADIUS).is_err());
+        let thin = Obstacle::Cylinder { centre: [0.0; 3], radius: -1.0, half_height: 1.0, euler_xyz: [0.0; 3] };
+        assert!(collisions(&modules, &rest, &[thin], DEFAULT_LINK_RADIUS).is_err());
         assert!(collisions(&modules, &rest, &[], -1.0).is_err());
         assert!(collisions(&modules, &rest[..1], &[], DEFAULT_LINK_RADIUS).is_err());
     }

@@ -31,7 +31,7 @@
 //! * **Central tendon** ([`Routing::Central`]): one tendon through the joint-plane centres
 //!   (Eq. 2.9), binary SVJs through [`Sim::set_rigid`] (a rigid SVJ holds its present length).
 //! * **Contacts**: plates are prisms, links are capsules (each half on the plate it ends at),
-//!   against the ground, obstacles (planes, boxes) and other plates; friction settable.
+//!   against the ground, obstacles (planes, boxes, cylinders) and other plates; friction settable.
 //! * **Time**: physics step 0.01 s, control step 10 physics steps (section 4.3), 10 rapier
 //!   substeps of 8 Gauss-Seidel sweeps each.
 //!

@@ -744,5 +744,12 @@ fn obstacle_collider(o: &Obstacle) -> Result<ColliderBuilder> {
             ColliderBuilder::cuboid(half_extents[0], half_extents[1], half_extents[2])
                 .position(Pose::from_parts(gv(&c), r))
         }
+        Obstacle::Cylinder { centre, radius, half_height, euler_xyz } => {
+            finite("centre (m)", centre)?;
+            in_range("obstacle radius (m)", radius, 1e-6, 100.0)?;
+            in_range("obstacle half height (m)", half_height, 1e-6, 100.0)?;
+            finite("rotation (rad)", euler_xyz)?;
+            ColliderBuilder::cylinder(half_height, radius).position(Obstacle::cylinder_pose(&centre, &euler_xyz))
+        }
     })
 }

@@ -128,3 +128,28 @@ fn the_mjcf_peer_model_has_the_thesis_topology() {
         Err(SimError::InvalidParameter(_))
     ));
 }
+
+#[test]
+fn a_cylinder_in_the_way_deflects_the_stack() {
+    let run = |post: bool| {
+        let mut config = SimConfig::new(alternating_stack(2, 0.05).expect("stack"));
+        config.gravity = false;
+        if post {
+            config.obstacles.push(reconf_origami::collision::Obstacle::Cylinder {
+                centre: [-0.030, 0.0, 0.100],
+                radius: 0.010,
+                half_height: 0.030,
+                euler_xyz: [0.0; 3],
+            });
+        }
+        let mut sim = Sim::new(config).expect("sim");
+        sim.reset(&[1.0; 6]).expect("reset");
+        assert!(settle_at(&mut sim, [30e-3, 0.0, 0.0]));
+        (sim.state().end_effector_m, sim.state().contacts)
+    };
+    let (free, none) = run(false);
+    let (blocked, touching) = run(true);
+    assert_eq!(none, 0);
+    assert!(touching > 0, "the stack leans on the post");
+    assert!(blocked.x > free.x + 5e-3, "the post holds the top back: {free:?} -> {blocked:?}");
+}
