@@ -166,3 +166,32 @@ fn stack_file_obstacles_and_masses_are_used() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("plate_mass_kg"));
 }
+
+#[test]
+fn an_unstable_run_exits_1_says_where_and_prints_no_rows() {
+    // 0.1 g plates under a 0.2 kg payload: a mass ratio of 2000 that the solver cannot hold.
+    let light = "plate_mass_kg = 0.0001\nlink_mass_kg = 0\n";
+    let stack = temp_file(
+        "light.toml",
+        &format!("[[modules]]\nchirality = \"CW\"\n{light}[[modules]]\nchirality = \"CCW\"\n{light}"),
+    );
+    let out = cli(&[
+        "simulate",
+        "--stack",
+        stack.to_str().expect("path"),
+        "--random-seed",
+        "3",
+        "--steps",
+        "300",
+        "--payload",
+        "--stiffness",
+        "0.4",
+        "--ground",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(out.stdout.is_empty(), "no rows from a failed run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unstable at physics step") && err.contains("off its length"), "{err}");
+}

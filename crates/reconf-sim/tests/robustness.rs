@@ -14,7 +14,8 @@ use reconf_sim::{Payload, Sim, SimConfig};
 mod common;
 use common::Rng;
 
-fn run(n: usize, payload: bool, contact: bool, steps: usize, seed: u64) -> f64 {
+/// `stiffness`: one value for every SVJ, or `None` for uniform random S in [0.4, 2.5].
+fn run_with(n: usize, stiffness: Option<f64>, payload: bool, contact: bool, steps: usize, seed: u64) -> f64 {
     let mut config = SimConfig::new(alternating_stack(n, 0.05).expect("stack"));
     config.payload = payload.then_some(Payload::THESIS);
     if contact {
@@ -23,7 +24,7 @@ fn run(n: usize, payload: bool, contact: bool, steps: usize, seed: u64) -> f64 {
     }
     let mut sim = Sim::new(config).expect("sim");
     let mut rng = Rng(seed);
-    let s: Vec<f64> = (0..3 * n).map(|_| 0.4 + 2.1 * rng.uniform()).collect();
+    let s: Vec<f64> = (0..3 * n).map(|_| stiffness.unwrap_or_else(|| 0.4 + 2.1 * rng.uniform())).collect();
     sim.reset(&s).expect("reset");
     let limit = sim.command_limit();
     let mut d = [0.0; 3];
@@ -39,6 +40,10 @@ fn run(n: usize, payload: bool, contact: bool, steps: usize, seed: u64) -> f64 {
         }
     }
     drift
+}
+
+fn run(n: usize, payload: bool, contact: bool, steps: usize, seed: u64) -> f64 {
+    run_with(n, None, payload, contact, steps, seed)
 }
 
 fn steps() -> usize {
@@ -65,23 +70,33 @@ fn random_commands_stay_stable() {
     }
 }
 
-/// The full sweep (N in {2, 4, 5} x payload x contact, random S), with failures counted
-/// rather than fatal.
+/// The full sweep (N in {2, 4, 5} x S = 0.4, 2.5 or random x payload x contact: 36 cases),
+/// with failures counted rather than fatal.
 #[test]
 #[ignore = "benchmark-sized: run with ROBUSTNESS_STEPS=10000 in release"]
 fn full_sweep() {
     let mut failed = 0;
+    let mut worst: f64 = 0.0;
     let mut seed = 0x5EED_u64;
     for &n in &[2usize, 4, 5] {
-        for payload in [false, true] {
-            for contact in [false, true] {
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
-                match std::panic::catch_unwind(|| run(n, payload, contact, steps(), seed)) {
-                    Ok(drift) => println!("n {n} payload {payload} contact {contact}: drift {:.3} mm", drift * 1e3),
-                    Err(_) => failed += 1,
+        for stiffness in [Some(0.4), Some(2.5), None] {
+            for payload in [false, true] {
+                for contact in [false, true] {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
+                    match std::panic::catch_unwind(|| run_with(n, stiffness, payload, contact, steps(), seed)) {
+                        Ok(drift) => {
+                            worst = worst.max(drift);
+                            println!(
+                                "n {n} S {stiffness:?} payload {payload} contact {contact}: drift {:.3} mm",
+                                drift * 1e3
+                            );
+                        }
+                        Err(_) => failed += 1,
+                    }
                 }
             }
         }
     }
-    assert_eq!(failed, 0, "{failed} of 12 cases went unstable");
+    println!("36 cases, {failed} unstable, worst link drift {:.3} mm", worst * 1e3);
+    assert_eq!(failed, 0, "{failed} of 36 cases went unstable");
 }
