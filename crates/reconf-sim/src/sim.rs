@@ -35,8 +35,6 @@ const FOLD_STOP_N_PER_M: f64 = 1.0e6;
 const LOCK_N_PER_M: f64 = 1.0e7;
 /// Speed at which a winch commanded to rest length pays out its extra retraction, m/s.
 const RELEASE_SPEED_M_S: f64 = 0.05;
-/// A diagonal within this of its rest length counts as straight, m.
-const STRAIGHT_M: f64 = 1e-6;
 /// Link drift above which the next steps take [`REFINE_FACTOR`] times the substeps, m.
 const DRIFT_REFINE_M: f64 = 0.1e-3;
 const REFINE_FACTOR: usize = 4;
@@ -109,7 +107,6 @@ impl ModuleFrame {
 #[derive(Debug, Clone, Copy)]
 struct ModuleJoints {
     diagonal: [ImpulseJointHandle; 3],
-    central: Option<ImpulseJointHandle>,
 }
 
 /// Link colliders of one module: for each of its six links a lower half on the body below
@@ -287,11 +284,7 @@ impl Sim {
                     .limits(JointAxis::LinX, [f.fold, f.b_ini[i]]);
                 world.insert_impulse_joint(below, body, joint.build())
             });
-            let central = (cfg.routing == Routing::Central).then(|| {
-                let joint = distance_joint(&f.centre_bottom, &f.centre_top, g.rest_pose().translation.norm(), 0.0, 0.0);
-                world.insert_impulse_joint(below, body, joint.build())
-            });
-            self.joints.push(ModuleJoints { diagonal, central });
+            self.joints.push(ModuleJoints { diagonal });
             if contacts {
                 let radius = cfg.link_radius_m;
                 let mut halves = [[ColliderHandle::invalid(); 2]; 6];
@@ -495,22 +488,34 @@ impl Sim {
         // Re-linearise every diagonal's motor: exactly the elastic-minus-tendon force at the
         // present length, with a stiffness that bounds the true one (the tendon's rank-one
         // coupling of N diagonals is bounded by N times its stiffness on each).
-        let kline = n as f64 * drive.line_stiffness_n_per_m;
-        let dline = n as f64 * drive.line_damping_n_s_per_m;
+        // A tendon's length is a sum over diagonals of `L(b)`: `b` itself for the zigzag
+        // tendons, the module's centre distance for the central one (`g = dL/db` from the
+        // kinematics). Its force on diagonal `i` is `T g_i`; its stiffness `k g g^T` over all
+        // diagonals is bounded by `k |g_i| sum |g|` on each (diagonal dominance).
+        let gsum: f64 = if central {
+            self.state.modules.iter().map(|m| m.centre_gradient.iter().map(|g| g.abs()).sum::<f64>()).sum()
+        } else {
+            n as f64
+        };
         for k in 0..n {
             let f = &self.frames[k];
             let m = &self.state.modules[k];
             for i in 0..3 {
                 let b = m.diagonals_m[i];
-                let tendon_here = !central && taut[i];
-                let net = -m.elastic_gradient_n[i] - if central { 0.0 } else { tension[i] };
+                let (side, g) = if central { (0, m.centre_gradient[i]) } else { (i, 1.0) };
+                let tendon_here = taut[side] && g != 0.0;
+                let kline = drive.line_stiffness_n_per_m * g.abs() * gsum;
+                let dline = drive.line_damping_n_s_per_m * g.abs() * gsum;
+                let net = -m.elastic_gradient_n[i] - tension[side] * g;
                 let (target, stiff, damp, max_force) = if let Some(lock) = self.locked[k][i] {
                     (lock, LOCK_N_PER_M, self.config.joint_damping_n_s_per_m, f64::MAX)
-                } else if b >= f.b_ini[i] - STRAIGHT_M && net > 0.0 {
+                } else if net > 0.0 && f.b_ini[i] - b <= net / LOCK_N_PER_M {
                     // A straight diagonal is a rigid link until the load on it exceeds the
                     // SVJ's push (Eq. 2.10's finite slope at rest, less the tendon): a stiff
                     // lock at the rest length that yields at that force. (A motor pushing
-                    // against the rope limit instead makes the two rows fight.)
+                    // against the rope limit instead makes the two rows fight.) It holds while
+                    // its own force there, LOCK x gap, is below that push, so that the force
+                    // is continuous where the bent diagonal's motor takes over.
                     (f.b_ini[i], LOCK_N_PER_M, self.config.joint_damping_n_s_per_m, net)
                 } else {
                     let mut force = net;
@@ -521,18 +526,13 @@ impl Sim {
                     }
                     let stiff = stiff.max(1.0);
                     let damp = self.config.joint_damping_n_s_per_m + if tendon_here { dline } else { 0.0 };
+                    // The target stays within the rope limit: a motor aiming past it fights
+                    // the limit row (a small limit cycle against obstacles).
                     ((b + force / stiff).min(f.b_ini[i]), stiff, damp, f64::MAX)
                 };
                 if let Some(j) = self.world.impulse_joints.get_mut(self.joints[k].diagonal[i], false) {
                     j.data.set_motor(JointAxis::LinX, target, 0.0, stiff, damp);
                     j.data.set_motor_max_force(JointAxis::LinX, max_force);
-                }
-            }
-            if let Some(h) = self.joints[k].central {
-                let d = m.centre_distance_m;
-                let (stiff, damp) = if taut[0] { (kline, dline) } else { (1.0, 0.0) };
-                if let Some(j) = self.world.impulse_joints.get_mut(h, false) {
-                    j.data.set_motor(JointAxis::LinX, d - tension[0] / stiff, 0.0, stiff, damp);
                 }
             }
         }
@@ -669,6 +669,9 @@ impl Sim {
             let b = [0, 1, 2].map(|i| m.diagonals_m[i].min(f.b_ini[i]));
             match self.elastic[k].load(g, &self.stiffness[k], &b, &s.shapes[k]) {
                 Some(load) => {
+                    if self.config.routing == Routing::Central {
+                        m.centre_gradient = centre_gradient(g, &load.shape);
+                    }
                     s.shapes[k] = load.shape;
                     m.elastic_gradient_n = load.gradient_n;
                     m.elastic_curvature_n_per_m = load.curvature_n_per_m;
@@ -693,6 +696,23 @@ impl Sim {
         s.kinetic_j = kinetic;
         s.contacts = self.world.narrow_phase.contact_pairs().filter(|p| p.has_any_active_contact()).count();
     }
+}
+
+/// `d|d|/db_i`: how the distance between a module's joint-plane centres (the central
+/// tendon's segment, Eq. 2.9) changes with each diagonal, by central differences on the
+/// kinematics (zero where a neighbouring shape does not exist).
+fn centre_gradient(g: &ModuleGeometry, shape: &ModuleShape) -> [f64; 3] {
+    let h = 1e-7;
+    let mut out = [0.0; 3];
+    for (i, o) in out.iter_mut().enumerate() {
+        let (mut up, mut down) = (shape.diagonals, shape.diagonals);
+        up[i] += h;
+        down[i] -= h;
+        if let (Ok(a), Ok(b)) = (g.try_shape(&up, shape), g.try_shape(&down, shape)) {
+            *o = (a.pose.translation.norm() - b.pose.translation.norm()) / (2.0 * h);
+        }
+    }
+    out
 }
 
 /// A joint on the distance between two anchors (each in its body's frame) with a force-based

@@ -22,6 +22,8 @@ pub struct ModuleState {
     /// Distance between the centres of the module's joint planes, m (the central tendon's
     /// segment, Eq. 2.9).
     pub centre_distance_m: f64,
+    /// `d(centre distance)/d(diagonal)` (central routing only; zero otherwise).
+    pub centre_gradient: [f64; 3],
 }
 
 /// The simulator's state.
@@ -77,6 +79,7 @@ impl SimState {
             elastic_gradient_n: [0.0; 3],
             elastic_curvature_n_per_m: [0.0; 3],
             centre_distance_m: 0.0,
+            centre_gradient: [0.0; 3],
         };
         SimState {
             time_s: 0.0,

@@ -65,3 +65,38 @@ fn settled_shapes_match_the_minimum_energy_model() {
     }
     println!("{cases} cases: worst end effector {worst_mm:.2e} mm, worst energy {worst_energy:.2e}");
 }
+
+/// The central tendon with binary SVJs (chapter 2): a settled state matches
+/// `CentralTendonSolver` for the same soft/rigid pattern and displacement.
+#[test]
+fn central_tendon_with_binary_svjs_matches_the_chapter_2_model() {
+    use reconf_origami::central::{CentralTendonSolver, SvjStates};
+    use reconf_sim::Routing;
+    // Soft SVJs of 0.1 N·m/rad: with 1 N·m/rad the central tendon needs over 700 N for
+    // a millimetre (its lever on the diagonals is small near rest). Pulls short of plate
+    // contact: the simulation's plates are full triangles, the chapter 2 model's contact is
+    // the point-joint one (a slant stops near D = 3.5 mm here, at 4 mm there).
+    let k = 0.1;
+    for (soft, d) in [([true, false, false], 2e-3), ([true, true, false], 2e-3), ([true, true, true], 1.5e-3)] {
+        let modules = alternating_stack(1, 0.05).expect("stack");
+        let mut config = SimConfig::new(modules.clone());
+        config.gravity = false;
+        config.routing = Routing::Central;
+        let mut sim = Sim::new(config).expect("sim");
+        sim.reset(&[k; 3]).expect("reset");
+        for (i, s) in soft.iter().enumerate() {
+            sim.set_rigid(0, i, !s).expect("svj");
+        }
+        assert!(settle_at(&mut sim, [d, 0.0, 0.0]), "{soft:?}: did not settle");
+        let mut solver =
+            CentralTendonSolver::try_with_stiffness(modules, vec![SvjStates(soft)], vec![[k; 3]]).expect("solver");
+        let sol = solver.solve(d, None).expect("solve");
+        let want = sol.modules[0].top_in_base.translation;
+        let got = sim.state().end_effector_m;
+        let err_mm = (got - want).norm() * 1e3;
+        println!("central {soft:?} D {d}: {err_mm:.2e} mm, tension {} vs {}", sim.state().tensions_n[0], sol.tension);
+        assert!(err_mm < 0.1, "{soft:?}: end effector {got:?} vs {want:?}");
+        assert!((sim.state().energy_j - sol.energy).abs() < 1e-3 * sol.energy);
+        assert!((sim.state().tensions_n[0] - sol.tension).abs() < 0.01 * sol.tension);
+    }
+}
