@@ -11,10 +11,10 @@ use reconf_origami::ModuleGeometry;
 use reconf_origami::chain::compose_chain;
 use reconf_origami::geometry::MM;
 use reconf_sim::config::{PHYSICS_DT_S, STEPS_PER_CONTROL};
-use reconf_sim::{Payload, Sim, SimConfig, SimError, SimState};
+use reconf_sim::{Payload, Routing, Sim, SimConfig, SimError, SimState};
 use serde_json::{Value, json};
 
-use crate::origami::{StackArgs, module_json};
+use crate::origami::{StackArgs, TendonKind, module_json};
 use crate::output::{Format, invalid, print};
 
 /// Gravity switch.
@@ -34,6 +34,14 @@ pub enum OnOff {
 pub struct SimulateArgs {
     #[command(flatten)]
     pub stack: StackArgs,
+    /// Tendon routing: three zigzag tendons (section 4.2.1) or the central tendon of chapter 2
+    /// with binary SVJs (`--soft`).
+    #[arg(long, value_enum, default_value = "three")]
+    pub tendons: TendonKind,
+    /// Central tendon: which SVJs are soft, 3 per module (1 = soft, 0 = rigid at its rest
+    /// length); default all soft.
+    #[arg(long, value_delimiter = ',', value_name = "0|1,...")]
+    pub soft: Vec<u8>,
     /// SVJ stiffness S, 3 per module (or one for all), N·m/rad; default 1 each.
     #[arg(allow_hyphen_values = true, long, value_delimiter = ',', value_name = "S1,...")]
     pub stiffness: Vec<f64>,
@@ -48,7 +56,8 @@ pub struct SimulateArgs {
     /// [-1, 1] mm, clipped to the reachable range (the thesis's action).
     #[arg(long, value_name = "SEED", conflicts_with = "tendon_mm")]
     pub random_seed: Option<u64>,
-    /// Hold these displacements D1,D2,D3 (mm), reached at 1 mm per control step from rest.
+    /// Hold these displacements D1,D2,D3 (mm; one value for the central tendon), reached at
+    /// 1 mm per control step from rest.
     #[arg(allow_hyphen_values = true, long, value_delimiter = ',', value_name = "D1,D2,D3")]
     pub tendon_mm: Vec<f64>,
     /// With `--tendon-mm`: run until the stack is at rest (plates slower than 0.01 mm/s,
@@ -95,8 +104,9 @@ struct Row {
 }
 
 impl Row {
-    fn of(s: &SimState) -> Row {
-        let d = s.tendon_displacement_m();
+    fn of(sim: &Sim) -> Row {
+        let s = sim.state();
+        let d = sim.displacement_m();
         Row {
             t_s: s.time_s,
             command_mm: s.command_m.map(|v| v / MM),
@@ -187,7 +197,7 @@ fn check_command(d_mm: &[f64; 3], limit_m: &[f64; 3]) -> Result<()> {
         if !(d_mm[i].is_finite() && d_mm[i] >= 0.0 && d_mm[i] * MM <= limit_m[i] + 1e-12) {
             return Err(invalid(format!(
                 "tendon {} displacement {} mm is outside [0, {:.3}] mm (0 = rest length; the most is every \
-                 diagonal of its side folded)",
+                 diagonal of its side folded, or every module flat for the central tendon)",
                 i + 1,
                 d_mm[i],
                 limit_m[i] / MM
@@ -219,9 +229,19 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
     if args.script.is_none() && args.random_seed.is_none() && args.tendon_mm.is_empty() {
         return Err(invalid("give the commands: --script FILE.csv, --random-seed SEED or --tendon-mm D1,D2,D3"));
     }
-    if !args.tendon_mm.is_empty() && args.tendon_mm.len() != 3 {
-        return Err(invalid(format!("--tendon-mm needs 3 displacements, got {}", args.tendon_mm.len())));
+    let central = args.tendons == TendonKind::Center;
+    let want = if central { 1 } else { 3 };
+    if !args.tendon_mm.is_empty() && args.tendon_mm.len() != want {
+        return Err(invalid(format!("--tendon-mm needs {want} displacement(s), got {}", args.tendon_mm.len())));
     }
+    if !central && !args.soft.is_empty() {
+        return Err(invalid("--soft is for --tendons center (three tendons take --stiffness)"));
+    }
+    let soft: Vec<bool> = match args.soft.len() {
+        0 => vec![true; 3 * n],
+        l if l == 3 * n && args.soft.iter().all(|s| *s <= 1) => args.soft.iter().map(|s| *s == 1).collect(),
+        l => return Err(invalid(format!("--soft needs {} entries of 0 (rigid) or 1 (soft), got {l}", 3 * n))),
+    };
     let script = args.script.as_deref().map(read_script).transpose()?;
     let mut config = SimConfig::new(modules.clone());
     for (k, (plate, link)) in args.stack.masses()?.into_iter().enumerate().take(n) {
@@ -232,6 +252,7 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
             config.masses[k].link_mass_kg = m;
         }
     }
+    config.routing = if central { Routing::Central } else { Routing::ThreeTendons };
     config.gravity = args.gravity == OnOff::On;
     config.payload = args.payload.then_some(Payload::THESIS);
     config.ground = args.ground;
@@ -245,6 +266,9 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
     }
     let mut sim = Sim::new(config).map_err(sim_error)?;
     sim.reset(&stiffness).map_err(sim_error)?;
+    for (j, s) in soft.iter().enumerate() {
+        sim.set_rigid(j / 3, j % 3, !s).map_err(sim_error)?;
+    }
     let limit = sim.command_limit();
     if let Some(rows) = &script {
         for (_, d) in rows {
@@ -254,13 +278,17 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
     let hold: Option<[f64; 3]> = if args.tendon_mm.is_empty() {
         None
     } else {
-        let d = [args.tendon_mm[0], args.tendon_mm[1], args.tendon_mm[2]];
+        let d = if central {
+            [args.tendon_mm[0], 0.0, 0.0]
+        } else {
+            [args.tendon_mm[0], args.tendon_mm[1], args.tendon_mm[2]]
+        };
         check_command(&d, &limit)?;
         Some(d)
     };
     let mut rng = args.random_seed.map(|s| Rng(s.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1));
     let mut rows: Vec<Row> = Vec::with_capacity(args.steps + 1);
-    rows.push(Row::of(sim.state()));
+    rows.push(Row::of(&sim));
     let mut command = [0.0; 3];
     let mut settled = false;
     let control_dt = PHYSICS_DT_S * STEPS_PER_CONTROL as f64;
@@ -282,13 +310,13 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
         }
         sim.set_command(command).map_err(sim_error)?;
         sim.control_step().map_err(sim_error)?;
-        rows.push(Row::of(sim.state()));
+        rows.push(Row::of(&sim));
         if args.settle
             && let Some(d) = hold
             && command.iter().zip(d).all(|(c, g)| (c - g * MM).abs() < 1e-12)
         {
             settled = sim.settle(args.steps - step - 1).map_err(sim_error)?;
-            rows.push(Row::of(sim.state()));
+            rows.push(Row::of(&sim));
             break;
         }
     }

@@ -195,3 +195,23 @@ fn an_unstable_run_exits_1_says_where_and_prints_no_rows() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unstable at physics step") && err.contains("off its length"), "{err}");
 }
+
+#[test]
+fn the_central_tendon_matches_solve_shape_center() {
+    let common = ["--modules", "1", "--tendons", "center", "--soft", "1,0,0", "--stiffness", "0.1", "--tendon-mm", "2"];
+    let mut args = vec!["simulate"];
+    args.extend(common);
+    args.extend(["--settle", "--steps", "300", "--gravity", "off", "--format", "json"]);
+    let sim = json(&args);
+    let mut args = vec!["solve-shape"];
+    args.extend(common);
+    args.extend(["--format", "json"]);
+    let kin = json(&args);
+    let (a, b) = (floats(&sim["final"]["end_effector_mm"]), floats(&kin["end_effector_mm"]));
+    let err = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+    assert!(err < 0.1, "{a:?} vs {b:?}");
+    let last = sim["steps"].as_array().expect("steps").last().expect("row").clone();
+    assert!((last["l1_mm"].as_f64().expect("l1") - 2.0).abs() < 1e-3);
+    let out = cli(&["simulate", "--modules", "1", "--tendons", "center", "--tendon-mm", "1,1,0"]);
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -396,6 +396,16 @@ impl Sim {
         }
     }
 
+    /// How far each tendon is shortened from its rest length, m (the achieved
+    /// displacements; the central tendon's in entry 0).
+    pub fn displacement_m(&self) -> [f64; 3] {
+        let s = &self.state;
+        match self.config.routing {
+            Routing::Central => [s.central_rest_m - s.central_length_m, 0.0, 0.0],
+            Routing::ThreeTendons => s.tendon_displacement_m(),
+        }
+    }
+
     /// The commanded displacements, m.
     pub fn command(&self) -> [f64; 3] {
         self.command
