@@ -119,7 +119,8 @@ struct LinkColliders {
 /// A simulation of one stack of modules.
 ///
 /// Create it once, [`Sim::reset`] it with a stiffness vector for each run, then command the
-/// tendons and step. Stepping allocates nothing.
+/// tendons and step. The simulator's own part of a step allocates nothing (rapier 0.36's
+/// pipeline makes about 8 small allocations per step for a two-module stack).
 pub struct Sim {
     config: SimConfig,
     world: PhysicsWorld,
