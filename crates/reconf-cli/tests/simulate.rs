@@ -160,7 +160,22 @@ fn stack_file_obstacles_and_masses_are_used() {
     ]);
     let last = v["steps"].as_array().expect("steps").last().expect("row").clone();
     assert!(last["contacts"].as_u64().expect("contacts") > 0);
-    assert!(floats(&v["final"]["end_effector_mm"])[0] > -10.0, "held back by the post");
+    let free = json(&[
+        "simulate",
+        "--modules",
+        "2",
+        "--tendon-mm",
+        "30,0,0",
+        "--settle",
+        "--steps",
+        "300",
+        "--gravity",
+        "off",
+        "--format",
+        "json",
+    ]);
+    let (a, b) = (floats(&v["final"]["end_effector_mm"]), floats(&free["final"]["end_effector_mm"]));
+    assert!((0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt() > 1.0, "deflected by the post: {a:?} vs {b:?}");
     let bad = temp_file("bad.toml", "[[modules]]\nchirality = \"CW\"\nplate_mass_kg = -1\n");
     let out = cli(&["simulate", "--stack", bad.to_str().expect("path"), "--tendon-mm", "1,0,0"]);
     assert_eq!(out.status.code(), Some(2));

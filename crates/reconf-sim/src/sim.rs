@@ -35,9 +35,9 @@ const FOLD_STOP_N_PER_M: f64 = 1.0e6;
 const LOCK_N_PER_M: f64 = 1.0e7;
 /// Speed at which a winch commanded to rest length pays out its extra retraction, m/s.
 const RELEASE_SPEED_M_S: f64 = 0.05;
-/// Link drift above which the next steps take [`REFINE_FACTOR`] times the substeps, m.
+/// Link drift above which the next steps take more substeps (4 times, up to 16 times as it
+/// grows), m.
 const DRIFT_REFINE_M: f64 = 0.1e-3;
-const REFINE_FACTOR: usize = 4;
 /// A slack tendon this close to taut keeps its line stiffness in the implicit model, m.
 const TAUT_MARGIN_M: f64 = 0.5e-3;
 /// Stiffness and damping of the position motors that keep the verticals at their length:
@@ -535,10 +535,16 @@ impl Sim {
                         force += FOLD_STOP_N_PER_M * (f.fold - b);
                         stiff += FOLD_STOP_N_PER_M;
                     }
+                    // The target stays within the rope limit (a motor aiming past it fights
+                    // the limit row): a push that would aim past it stiffens the motor instead,
+                    // so its force at this length stays exact. Near straight that stiffness
+                    // meets the lock's, so the force is continuous where the lock lets go.
+                    let gap = f.b_ini[i] - b;
+                    if force > 0.0 && gap > 0.0 {
+                        stiff = stiff.max((force / gap).min(LOCK_N_PER_M));
+                    }
                     let stiff = stiff.max(1.0);
                     let damp = self.config.joint_damping_n_s_per_m + if tendon_here { dline } else { 0.0 };
-                    // The target stays within the rope limit: a motor aiming past it fights
-                    // the limit row (a small limit cycle against obstacles).
                     ((b + force / stiff).min(f.b_ini[i]), stiff, damp, f64::MAX)
                 };
                 if let Some(j) = self.world.impulse_joints.get_mut(self.joints[k].diagonal[i], false) {
@@ -554,7 +560,9 @@ impl Sim {
         let drift = self.state.link_drift_m;
         let p = &mut self.world.integration_parameters;
         if drift > DRIFT_REFINE_M {
-            p.num_solver_iterations = REFINE_FACTOR * base;
+            // Twice the substeps for every further 0.1 mm of drift, up to 16 times.
+            let factor = 2usize.pow(((drift / DRIFT_REFINE_M) as u32).clamp(2, 4));
+            p.num_solver_iterations = p.num_solver_iterations.max(factor * base);
         } else if drift < 0.5 * DRIFT_REFINE_M {
             p.num_solver_iterations = base;
         }

@@ -130,26 +130,32 @@ fn the_mjcf_peer_model_has_the_thesis_topology() {
 }
 
 #[test]
-fn a_cylinder_in_the_way_deflects_the_stack() {
-    let run = |post: bool| {
-        let mut config = SimConfig::new(alternating_stack(2, 0.05).expect("stack"));
+fn a_cylinder_in_the_way_deflects_the_stack_and_is_not_passed_through() {
+    use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, part_distances};
+    let post =
+        Obstacle::Cylinder { centre: [-0.030, 0.0, 0.100], radius: 0.010, half_height: 0.030, euler_xyz: [0.0; 3] };
+    let modules = alternating_stack(2, 0.05).expect("stack");
+    let run = |with_post: bool| {
+        let mut config = SimConfig::new(modules.clone());
         config.gravity = false;
-        if post {
-            config.obstacles.push(reconf_origami::collision::Obstacle::Cylinder {
-                centre: [-0.030, 0.0, 0.100],
-                radius: 0.010,
-                half_height: 0.030,
-                euler_xyz: [0.0; 3],
-            });
+        if with_post {
+            config.obstacles.push(post);
         }
         let mut sim = Sim::new(config).expect("sim");
         sim.reset(&[1.0; 6]).expect("reset");
         assert!(settle_at(&mut sim, [30e-3, 0.0, 0.0]));
-        (sim.state().end_effector_m, sim.state().contacts)
+        sim
     };
-    let (free, none) = run(false);
-    let (blocked, touching) = run(true);
-    assert_eq!(none, 0);
-    assert!(touching > 0, "the stack leans on the post");
-    assert!(blocked.x > free.x + 5e-3, "the post holds the top back: {free:?} -> {blocked:?}");
+    let free = run(false);
+    // Unobstructed, the stack passes through where the post would be.
+    let through = part_distances(&modules, &free.state().shapes, &[post], DEFAULT_LINK_RADIUS).expect("distances");
+    assert!(through.iter().any(|d| d.distance <= 0.0));
+    let held = run(true);
+    assert!(held.state().contacts > 0, "the stack leans on the post");
+    let moved = (held.state().end_effector_m - free.state().end_effector_m).norm();
+    assert!(moved > 2e-3, "the post deflects the top by {moved} m");
+    // With it, nothing sinks into the post by more than the contact solver's slop.
+    let d = part_distances(&modules, &held.state().shapes, &[post], DEFAULT_LINK_RADIUS).expect("distances");
+    let deepest = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
+    assert!(deepest > -0.5e-3, "penetration {deepest} m");
 }

@@ -71,7 +71,8 @@ fn random_commands_stay_stable() {
 }
 
 /// The full sweep (N in {2, 4, 5} x S = 0.4, 2.5 or random x payload x contact: 36 cases),
-/// with failures counted rather than fatal.
+/// with failures counted rather than fatal. `ROBUSTNESS_ONLY=n5-None-false-true` runs one
+/// case (N, stiffness, payload, contact).
 #[test]
 #[ignore = "benchmark-sized: run with ROBUSTNESS_STEPS=10000 in release"]
 fn full_sweep() {
@@ -83,6 +84,10 @@ fn full_sweep() {
             for payload in [false, true] {
                 for contact in [false, true] {
                     seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
+                    let name = format!("n{n}-{stiffness:?}-{payload}-{contact}");
+                    if std::env::var("ROBUSTNESS_ONLY").is_ok_and(|only| only != name) {
+                        continue;
+                    }
                     match std::panic::catch_unwind(|| run_with(n, stiffness, payload, contact, steps(), seed)) {
                         Ok(drift) => {
                             worst = worst.max(drift);
