@@ -19,7 +19,8 @@
 //!   re-linearised every physics step: it produces exactly the elastic-minus-tendon force at
 //!   the present length with a stiffness that bounds the true one, so rapier integrates it
 //!   implicitly. A straight diagonal is a stiff lock that yields at the SVJ's push (the finite
-//!   slope `4k/b_ini` of Eq. 2.10 at rest, less the tendon's pull).
+//!   slope `4k/b_ini` of Eq. 2.10 at rest, less the tendon's pull); a nearly straight one
+//!   pushing out gets a stiffer motor aimed at the rope limit, never past it.
 //! * **Tendons** ([`TendonDrive`]): tendon `i` runs along diagonal `i` of every module; its
 //!   length is the sum of those diagonals. A position-servoed winch on an elastic line: tension
 //!   `k (L - L_w)` while taut, zero when slack (never a push), at most the motor's capacity;
@@ -29,7 +30,9 @@
 //!   each diagonal's implicit stiffness as N times the line stiffness (a bound of the true
 //!   Jacobian, which keeps the stiff line stable on light plates).
 //! * **Central tendon** ([`Routing::Central`]): one tendon through the joint-plane centres
-//!   (Eq. 2.9), binary SVJs through [`Sim::set_rigid`] (a rigid SVJ holds its present length).
+//!   (Eq. 2.9), its force `T dL/db` on each diagonal from the kinematics (`L` the module's
+//!   centre distance); binary SVJs through [`Sim::set_rigid`] (a rigid SVJ holds its present
+//!   length). Settled states match `reconf_origami::CentralTendonSolver` (tested).
 //! * **Contacts**: plates are prisms, links are capsules (each half on the plate it ends at),
 //!   against the ground, obstacles (planes, boxes, cylinders) and other plates; friction settable.
 //! * **Time**: physics step 0.01 s, control step 10 physics steps (section 4.3), 10 rapier
@@ -57,9 +60,10 @@
 //!
 //! Under heavy tendon loads with the stack leaning on an obstacle, 10 substeps leave the
 //! rigid links drifting by up to a millimetre (more Gauss-Seidel sweeps, stiffer or softer
-//! contacts, heavier plates and friction do not change it; shorter substeps do). While any
-//! rigid link is more than 0.1 mm off, steps take four times the substeps, until it is back
-//! under 0.05 mm: quiet steps stay cheap.
+//! contacts, heavier plates and friction do not change it; shorter substeps do), and so do
+//! buckling snaps under the payload. While any rigid link is more than 0.1 mm off or any
+//! plate faster than 0.1 m/s, steps take 4 times the substeps (8 and 16 times at three and
+//! four times those), until both are back under half: quiet steps stay cheap.
 //!
 //! # The MuJoCo peer
 //!

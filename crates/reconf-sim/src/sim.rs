@@ -35,9 +35,10 @@ const FOLD_STOP_N_PER_M: f64 = 1.0e6;
 const LOCK_N_PER_M: f64 = 1.0e7;
 /// Speed at which a winch commanded to rest length pays out its extra retraction, m/s.
 const RELEASE_SPEED_M_S: f64 = 0.05;
-/// Link drift above which the next steps take more substeps (4 times, up to 16 times as it
-/// grows), m.
+/// Link drift, m, or plate speed, m/s, above which the next steps take more substeps (4
+/// times, up to 16 times as they grow).
 const DRIFT_REFINE_M: f64 = 0.1e-3;
+const SPEED_REFINE_M_S: f64 = 0.1;
 /// A slack tendon this close to taut keeps its line stiffness in the implicit model, m.
 const TAUT_MARGIN_M: f64 = 0.5e-3;
 /// Stiffness and damping of the position motors that keep the verticals at their length:
@@ -556,14 +557,15 @@ impl Sim {
         self.place_link_colliders();
         // Rigid links drift under heavy loads in contact; more, shorter substeps bring them
         // back. Used only while the drift is large, so that quiet steps stay cheap.
+        // Fast motion (a buckling snap under a payload) is refined before it drifts.
         let base = self.config.solver.substeps;
-        let drift = self.state.link_drift_m;
+        let load = (self.state.link_drift_m / DRIFT_REFINE_M).max(self.state.max_speed_m_s / SPEED_REFINE_M_S);
         let p = &mut self.world.integration_parameters;
-        if drift > DRIFT_REFINE_M {
-            // Twice the substeps for every further 0.1 mm of drift, up to 16 times.
-            let factor = 2usize.pow(((drift / DRIFT_REFINE_M) as u32).clamp(2, 4));
+        if load > 1.0 {
+            // Twice the substeps for every further step of drift or speed, up to 16 times.
+            let factor = 2usize.pow((load as u32).clamp(2, 4));
             p.num_solver_iterations = p.num_solver_iterations.max(factor * base);
-        } else if drift < 0.5 * DRIFT_REFINE_M {
+        } else if load < 0.5 {
             p.num_solver_iterations = base;
         }
         self.world.step();
