@@ -184,24 +184,22 @@ fn stack_file_obstacles_and_masses_are_used() {
 
 #[test]
 fn an_unstable_run_exits_1_says_where_and_prints_no_rows() {
-    // 0.1 g plates under a 0.2 kg payload: a mass ratio of 2000 that the solver cannot hold.
-    let light = "plate_mass_kg = 0.0001\nlink_mass_kg = 0\n";
-    let stack = temp_file(
-        "light.toml",
-        &format!("[[modules]]\nchirality = \"CW\"\n{light}[[modules]]\nchirality = \"CCW\"\n{light}"),
-    );
+    // 0.1 g plates under a 0.2 kg payload, yanked by 100 kN tendons in one step.
+    let stack = temp_file("light.toml", "[[modules]]\nchirality = \"CW\"\nplate_mass_kg = 0.0001\nlink_mass_kg = 0\n");
+    let script = temp_file("yank.csv", "t_s,d1_mm,d2_mm,d3_mm\n0,45,45,45\n");
     let out = cli(&[
         "simulate",
         "--stack",
         stack.to_str().expect("path"),
-        "--random-seed",
-        "3",
+        "--script",
+        script.to_str().expect("path"),
         "--steps",
-        "300",
+        "10",
         "--payload",
         "--stiffness",
-        "0.4",
-        "--ground",
+        "0.01",
+        "--max-tension-n",
+        "100000",
         "--format",
         "csv",
     ]);

@@ -53,7 +53,8 @@
 //! # Failure is an error
 //!
 //! A step that produces a non-finite pose, a plate faster than 10 m/s, a rigid link more
-//! than 1 mm off its length ([`sim::MAX_LINK_DRIFT_M`]) or plates that no module shape fits
+//! than 1 mm off its length for 10 steps in a row or 3 mm at once ([`sim::MAX_LINK_DRIFT_M`],
+//! [`sim::MAX_LINK_SPIKE_M`]) or plates that no module shape fits
 //! returns [`SimError::Unstable`] with the step and the reason.
 //!
 //! # Substeps

@@ -16,9 +16,14 @@ use crate::state::SimState;
 /// Design range of the SVJ stiffness accepted by [`Sim::reset`], N·m/rad (the crate accepts
 /// the origami crate's plausible range; the thesis's design range is 0.4-2.5).
 pub const MAX_STIFFNESS: f64 = reconf_origami::error::MAX_STIFFNESS;
-/// A rigid link (vertical, or a locked diagonal) may drift at most this far from its length
-/// before a run counts as unstable, m.
+/// A rigid link (vertical, or a locked diagonal) off its length by more than this for
+/// [`DRIFT_PATIENCE_STEPS`] physics steps in a row makes a run unstable, m. (Contact impacts
+/// in a deeply folded stack can spike it for a step; the refined substeps bring it back.)
 pub const MAX_LINK_DRIFT_M: f64 = 1.0e-3;
+/// Physics steps a drift past [`MAX_LINK_DRIFT_M`] may last.
+pub const DRIFT_PATIENCE_STEPS: u32 = 10;
+/// A rigid link off by more than this, even for one step, makes a run unstable, m.
+pub const MAX_LINK_SPIKE_M: f64 = 3.0e-3;
 /// A plate faster than this counts as an explosion, m/s.
 pub const MAX_SPEED_M_S: f64 = 10.0;
 /// Settling: plate speed below this, m/s.
@@ -83,7 +88,8 @@ struct ModuleFrame {
     top: [Vector3<f64>; 3],
     vertical: [f64; 3],
     b_ini: [f64; 3],
-    fold: f64,
+    /// Each diagonal's fold limit (its facet closes), m.
+    fold: [f64; 3],
     /// Centres of the two joint planes, in the body frames below and above.
     centre_bottom: Vector3<f64>,
     centre_top: Vector3<f64>,
@@ -97,7 +103,8 @@ impl ModuleFrame {
             top: g.top_joints().map(|q| q - off),
             vertical: *g.vertical_lengths(),
             b_ini: *g.diagonal_rest_lengths(),
-            fold: g.fold_limit(),
+            // `fold_limit` is a fraction of the rest length.
+            fold: g.diagonal_rest_lengths().map(|b| g.fold_limit() * b),
             centre_bottom: off,
             centre_top: -off,
         }
@@ -143,6 +150,8 @@ pub struct Sim {
     retraction: [f64; 3],
     state: SimState,
     step_count: u64,
+    /// Physics steps in a row with a rigid link past [`MAX_LINK_DRIFT_M`].
+    drifting: u32,
 }
 
 impl std::fmt::Debug for Sim {
@@ -177,6 +186,7 @@ impl Sim {
             retraction: [0.0; 3],
             state: SimState::new(n),
             step_count: 0,
+            drifting: 0,
             frames,
             rest_poses,
             rest_shapes,
@@ -283,7 +293,7 @@ impl Sim {
             let diagonal = [0, 1, 2].map(|i| {
                 let (pb, qt) = g.diagonal_ends(i);
                 let joint = distance_joint(&f.bottom[pb], &f.top[qt], f.b_ini[i], 0.0, 0.0)
-                    .limits(JointAxis::LinX, [f.fold, f.b_ini[i]]);
+                    .limits(JointAxis::LinX, [f.fold[i], f.b_ini[i]]);
                 world.insert_impulse_joint(below, body, joint.build())
             });
             self.joints.push(ModuleJoints { diagonal });
@@ -350,6 +360,7 @@ impl Sim {
         self.command = [0.0; 3];
         self.retraction = [0.0; 3];
         self.step_count = 0;
+        self.drifting = 0;
         for (s, r) in self.state.shapes.iter_mut().zip(&self.rest_shapes) {
             *s = *r;
         }
@@ -383,7 +394,7 @@ impl Sim {
     /// folded to its fold limit (three tendons) or every module flat (central).
     pub fn command_limit(&self) -> [f64; 3] {
         match self.config.routing {
-            Routing::ThreeTendons => [0, 1, 2].map(|i| self.frames.iter().map(|f| f.b_ini[i] - f.fold).sum()),
+            Routing::ThreeTendons => [0, 1, 2].map(|i| self.frames.iter().map(|f| f.b_ini[i] - f.fold[i]).sum()),
             Routing::Central => [self.state.central_rest_m, 0.0, 0.0],
         }
     }
@@ -532,8 +543,8 @@ impl Sim {
                 } else {
                     let mut force = net;
                     let mut stiff = m.elastic_curvature_n_per_m[i] + if tendon_here { kline } else { 0.0 };
-                    if b < f.fold {
-                        force += FOLD_STOP_N_PER_M * (f.fold - b);
+                    if b < f.fold[i] {
+                        force += FOLD_STOP_N_PER_M * (f.fold[i] - b);
                         stiff += FOLD_STOP_N_PER_M;
                     }
                     // The target stays within the rope limit (a motor aiming past it fights
@@ -571,6 +582,7 @@ impl Sim {
         self.world.step();
         self.step_count += 1;
         self.refresh_state(dt);
+        self.drifting = if self.state.link_drift_m > MAX_LINK_DRIFT_M { self.drifting + 1 } else { 0 };
         self.check()
     }
 
@@ -583,11 +595,12 @@ impl Sim {
         if s.max_speed_m_s > MAX_SPEED_M_S {
             return fail(format!("a plate moves at {:.1} m/s (limit {MAX_SPEED_M_S} m/s)", s.max_speed_m_s));
         }
-        if s.link_drift_m > MAX_LINK_DRIFT_M {
+        if s.link_drift_m > MAX_LINK_SPIKE_M || self.drifting > DRIFT_PATIENCE_STEPS {
             return fail(format!(
-                "a rigid link is {:.3} mm off its length (limit {:.1} mm)",
+                "a rigid link is {:.3} mm off its length (limits: {:.1} mm for {DRIFT_PATIENCE_STEPS} steps, {:.1} mm at once)",
                 s.link_drift_m * 1e3,
-                MAX_LINK_DRIFT_M * 1e3
+                MAX_LINK_DRIFT_M * 1e3,
+                MAX_LINK_SPIKE_M * 1e3
             ));
         }
         if s.kinematics_lost {

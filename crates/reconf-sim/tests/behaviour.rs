@@ -159,3 +159,13 @@ fn a_cylinder_in_the_way_deflects_the_stack_and_is_not_passed_through() {
     let deepest = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
     assert!(deepest > -0.5e-3, "penetration {deepest} m");
 }
+
+#[test]
+fn command_limits_are_the_minimum_energy_models_reach() {
+    let modules = alternating_stack(3, 0.05).expect("stack");
+    let sim = Sim::new(SimConfig::new(modules.clone())).expect("sim");
+    let reach = reconf_origami::ThreeTendonSolver::try_new(modules).expect("solver").reach();
+    for i in 0..3 {
+        assert!((sim.command_limit()[i] - reach[i]).abs() < 1e-9, "{:?} vs {reach:?}", sim.command_limit());
+    }
+}

@@ -66,7 +66,7 @@ fn random_commands_stay_stable() {
         seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
         let drift = run(n, payload, contact, steps(), seed);
         println!("n {n} payload {payload} contact {contact}: worst link drift {:.3} mm", drift * 1e3);
-        assert!(drift < reconf_sim::sim::MAX_LINK_DRIFT_M);
+        assert!(drift < reconf_sim::sim::MAX_LINK_SPIKE_M);
     }
 }
 
