@@ -35,7 +35,7 @@ pub const SETTLE_LENGTH_M: f64 = 1e-7;
 /// Settling: physics steps in a row that meet the thresholds.
 pub const SETTLE_STEPS: usize = 20;
 /// Stiffness of the stop at a diagonal's fold limit, N/m.
-const FOLD_STOP_N_PER_M: f64 = 1.0e6;
+const FOLD_STOP_N_PER_M: f64 = 1.0e7;
 /// Stiffness holding a rigid (locked) SVJ at its locked length, N/m.
 const LOCK_N_PER_M: f64 = 1.0e7;
 /// Speed at which a winch commanded to rest length pays out its extra retraction, m/s.
@@ -603,8 +603,9 @@ impl Sim {
                 MAX_LINK_SPIKE_M * 1e3
             ));
         }
-        if s.kinematics_lost {
-            return fail("a module's plates left every shape of the kinematic model".into());
+        if let Some(k) = s.kinematics_lost {
+            let b = s.modules[k].diagonals_m.map(|b| (b * 1e5).round() / 100.0);
+            return fail(format!("module {}'s plates (diagonals {b:?} mm) fit no shape of the kinematic model", k + 1));
         }
         Ok(())
     }
@@ -663,7 +664,7 @@ impl Sim {
         let mut energy = 0.0;
         let mut central_length = 0.0;
         let mut kinetic = 0.0;
-        s.kinematics_lost = false;
+        s.kinematics_lost = None;
         let mut below = match self.world.bodies.get(self.base) {
             Some(b) => *b.position(),
             None => Pose::IDENTITY,
@@ -699,9 +700,19 @@ impl Sim {
             m.centre_distance_m =
                 (x.transform_point(gv(&f.centre_top)) - below.transform_point(gv(&f.centre_bottom))).length();
             central_length += m.centre_distance_m;
-            // A diagonal a hair past its rope limit counts as straight.
-            let b = [0, 1, 2].map(|i| m.diagonals_m[i].min(f.b_ini[i]));
-            match self.elastic[k].load(g, &self.stiffness[k], &b, &s.shapes[k]) {
+            // A diagonal a hair past its rope limit counts as straight, one pressed past its
+            // fold stop as folded (the stop's force does the rest; below it some shapes
+            // have no pose).
+            let b = [0, 1, 2].map(|i| m.diagonals_m[i].clamp(f.fold[i], f.b_ini[i]));
+            // The last shape is the branch guess; a fast fold can leave it behind, so the
+            // kinematics then follows the branch from it in substeps, and last from rest.
+            let (model, stiff) = (&self.elastic[k], &self.stiffness[k]);
+            let load = model.load(g, stiff, &b, &s.shapes[k]).or_else(|| {
+                [s.shapes[k], self.rest_shapes[k]]
+                    .iter()
+                    .find_map(|from| g.track_shape(&b, from).ok().and_then(|guess| model.load(g, stiff, &b, &guess)))
+            });
+            match load {
                 Some(load) => {
                     if self.config.routing == Routing::Central {
                         m.centre_gradient = centre_gradient(g, &load.shape);
@@ -712,7 +723,7 @@ impl Sim {
                     m.energy_j = load.energy_j;
                     energy += load.energy_j;
                 }
-                None => s.kinematics_lost = true,
+                None => s.kinematics_lost = s.kinematics_lost.or(Some(k)),
             }
             below = x;
         }

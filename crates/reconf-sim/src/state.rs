@@ -65,8 +65,8 @@ pub struct SimState {
     pub link_drift_m: f64,
     /// Collider pairs in contact.
     pub contacts: usize,
-    /// A module's plates left every shape of the kinematic model during the last step.
-    pub kinematics_lost: bool,
+    /// The first module whose plates fit no shape of the kinematic model after the last step.
+    pub kinematics_lost: Option<usize>,
 }
 
 impl SimState {
@@ -100,7 +100,7 @@ impl SimState {
             max_motion_m_s: 0.0,
             link_drift_m: 0.0,
             contacts: 0,
-            kinematics_lost: false,
+            kinematics_lost: None,
         }
     }
 
