@@ -1,40 +1,12 @@
 //! The RL step (`solve_into` on the separable and the Newton path) allocates nothing once
 //! warmed up.
-// A counting allocator needs `unsafe impl GlobalAlloc`; it only forwards to `System`.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
 
 use reconf_origami::geometry::MM;
 use reconf_origami::three::ThreeTendonSolution;
 use reconf_origami::{Chirality, Method, ModuleGeometry, ModuleGeometrySpec, SolvePath, ThreeTendonSolver, TopFrame};
-
-struct Counting;
-
-thread_local! {
-    /// Allocations of this thread only (the test harness's own threads allocate too).
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: forwards the caller's contract to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn separable_steps_do_not_allocate() {

@@ -46,6 +46,38 @@ impl Default for MjcfOptions {
     }
 }
 
+/// Opens a link body at `pos` (in its parent's frame) on a ball joint of stiffness
+/// `stiffness` (N·m/rad), with a capsule to `tip`; the caller closes it.
+#[allow(clippy::too_many_arguments)]
+fn open_link(
+    x: &mut String,
+    pad: &str,
+    name: &str,
+    pos: &Vector3<f64>,
+    stiffness: f64,
+    tip: &Vector3<f64>,
+    radius: f64,
+    mass: f64,
+) {
+    push(x, format_args!("{pad}<body name=\"{name}\" pos=\"{}\">\n", v(pos)));
+    push(x, format_args!("{pad}  <joint type=\"ball\" stiffness=\"{stiffness}\"/>\n"));
+    push(
+        x,
+        format_args!("{pad}  <geom type=\"capsule\" fromto=\"0 0 0 {}\" size=\"{radius}\" mass=\"{mass}\"/>\n", v(tip)),
+    );
+}
+
+/// Closes the loop: `body`'s point `anchor` (its frame) stays on plate `k`.
+fn connect(eq: &mut String, solimp: &str, body: &str, k: usize, anchor: &Vector3<f64>) {
+    push(
+        eq,
+        format_args!(
+            "    <connect solimp=\"{solimp}\" body1=\"{body}\" body2=\"plate{k}\" anchor=\"{}\"/>\n",
+            v(anchor)
+        ),
+    );
+}
+
 /// Appends formatted text (writing to a `String` cannot fail).
 fn push(s: &mut String, text: std::fmt::Arguments<'_>) {
     let _ = s.write_fmt(text);
@@ -112,59 +144,20 @@ pub fn mjcf(config: &SimConfig, stiffness: &[f64], options: &MjcfOptions) -> Res
             };
             let tip = in_below(&b) - a;
             let name = format!("m{k}_l{l}");
+            let r = config.link_radius_m;
             if l < 3 {
-                push(&mut x, format_args!("{pad}<body name=\"{name}\" pos=\"{}\">\n", v(&a)));
-                push(&mut x, format_args!("{pad}  <joint type=\"ball\" stiffness=\"{kt}\"/>\n"));
-                push(
-                    &mut x,
-                    format_args!(
-                        "{pad}  <geom type=\"capsule\" fromto=\"0 0 0 {}\" size=\"{}\" mass=\"{link}\"/>\n",
-                        v(&tip),
-                        config.link_radius_m
-                    ),
-                );
+                open_link(&mut x, &pad, &name, &a, kt, &tip, r, link);
                 push(&mut x, format_args!("{pad}</body>\n"));
-                push(
-                    &mut eq,
-                    format_args!(
-                        "    <connect solimp=\"{solimp}\" body1=\"{name}\" body2=\"plate{k}\" anchor=\"{}\"/>\n",
-                        v(&tip)
-                    ),
-                );
+                connect(&mut eq, &solimp, &name, k, &tip);
             } else {
                 let i = l - 3;
                 let half = tip * 0.5;
-                push(&mut x, format_args!("{pad}<body name=\"{name}_lo\" pos=\"{}\">\n", v(&a)));
-                push(&mut x, format_args!("{pad}  <joint type=\"ball\" stiffness=\"{kt}\"/>\n"));
+                let (lo, hi) = (format!("{name}_lo"), format!("{name}_hi"));
+                open_link(&mut x, &pad, &lo, &a, kt, &half, r, 0.5 * link);
                 push(&mut x, format_args!("{pad}  <site name=\"{name}_a\"/>\n"));
-                push(
-                    &mut x,
-                    format_args!(
-                        "{pad}  <geom type=\"capsule\" fromto=\"0 0 0 {}\" size=\"{}\" mass=\"{}\"/>\n",
-                        v(&half),
-                        config.link_radius_m,
-                        0.5 * link
-                    ),
-                );
-                push(&mut x, format_args!("{pad}  <body name=\"{name}_hi\" pos=\"{}\">\n", v(&half)));
-                push(&mut x, format_args!("{pad}    <joint type=\"ball\" stiffness=\"{}\"/>\n", stiffness[3 * k + i]));
-                push(
-                    &mut x,
-                    format_args!(
-                        "{pad}    <geom type=\"capsule\" fromto=\"0 0 0 {}\" size=\"{}\" mass=\"{}\"/>\n",
-                        v(&half),
-                        config.link_radius_m,
-                        0.5 * link
-                    ),
-                );
+                open_link(&mut x, &format!("{pad}  "), &hi, &half, stiffness[3 * k + i], &half, r, 0.5 * link);
                 push(&mut x, format_args!("{pad}  </body>\n{pad}</body>\n"));
-                push(
-                    &mut eq,
-                    format_args!(
-                        "    <connect solimp=\"{solimp}\" body1=\"{name}_hi\" body2=\"plate{k}\" anchor=\"{}\"/>\n",
-                        v(&half)
-                    ),
-                );
+                connect(&mut eq, &solimp, &hi, k, &half);
                 let (_, q) = g.diagonal_ends(i);
                 tendon_sites[i].push(format!("{name}_a"));
                 tendon_sites[i].push(format!("plate{k}_q{q}"));
@@ -172,16 +165,7 @@ pub fn mjcf(config: &SimConfig, stiffness: &[f64], options: &MjcfOptions) -> Res
         }
         // The first vertical carries the plate.
         let tip0 = in_below(&top[0]) - bottom[0];
-        push(&mut x, format_args!("{pad}<body name=\"m{k}_l0\" pos=\"{}\">\n", v(&bottom[0])));
-        push(&mut x, format_args!("{pad}  <joint type=\"ball\" stiffness=\"{kt}\"/>\n"));
-        push(
-            &mut x,
-            format_args!(
-                "{pad}  <geom type=\"capsule\" fromto=\"0 0 0 {}\" size=\"{}\" mass=\"{link}\"/>\n",
-                v(&tip0),
-                config.link_radius_m
-            ),
-        );
+        open_link(&mut x, &pad, &format!("m{k}_l0"), &bottom[0], kt, &tip0, config.link_radius_m, link);
         let rel_t = rb * (here.translation - below.translation) - bottom[0];
         let rel_r = rb * here.rotation;
         push(&mut x, format_args!("{pad}  <body name=\"plate{k}\" pos=\"{}\" quat=\"{}\">\n", v(&rel_t), quat(&rel_r)));
