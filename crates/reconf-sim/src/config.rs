@@ -92,6 +92,14 @@ pub struct Payload {
 impl Payload {
     /// The thesis's payload (section 4.3.2): 0.2 kg, radius 15 mm, height 3 mm.
     pub const THESIS: Payload = Payload { mass_kg: 0.2, radius_m: 0.015, height_m: 0.003 };
+
+    /// Checks the numbers (errors name the field and its unit).
+    pub fn validate(&self) -> Result<()> {
+        in_range("payload mass (kg)", self.mass_kg, 0.0, MAX_MASS_KG)?;
+        in_range("payload radius (m)", self.radius_m, 1e-4, 1.0)?;
+        in_range("payload height (m)", self.height_m, 1e-4, 1.0)?;
+        Ok(())
+    }
 }
 
 /// Solver settings of the rapier integration.
@@ -183,9 +191,7 @@ impl SimConfig {
         in_range("tendon force limit (N)", t.max_tension_n, 1e-3, 1e5)?;
         in_range("joint damping (N·s/m)", self.joint_damping_n_s_per_m, 0.0, 1e6)?;
         if let Some(p) = &self.payload {
-            in_range("payload mass (kg)", p.mass_kg, 0.0, MAX_MASS_KG)?;
-            in_range("payload radius (m)", p.radius_m, 1e-4, 1.0)?;
-            in_range("payload height (m)", p.height_m, 1e-4, 1.0)?;
+            p.validate()?;
         }
         in_range("friction coefficient", self.friction, 0.0, 10.0)?;
         in_range("link radius (m)", self.link_radius_m, 1e-5, 0.05)?;

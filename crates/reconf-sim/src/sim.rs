@@ -9,7 +9,7 @@ use reconf_origami::collision::Obstacle;
 use reconf_origami::pose::rotation_from_euler_xyz;
 use reconf_origami::{ElasticModel, ModuleGeometry, ModuleShape, Pose as OPose};
 
-use crate::config::{PHYSICS_DT_S, Routing, STEPS_PER_CONTROL, SimConfig};
+use crate::config::{PHYSICS_DT_S, Payload, Routing, STEPS_PER_CONTROL, SimConfig};
 use crate::error::{Result, SimError, in_range, invalid};
 use crate::state::SimState;
 
@@ -150,6 +150,9 @@ pub struct Sim {
     retraction: [f64; 3],
     state: SimState,
     step_count: u64,
+    /// Mass properties of the top body without a payload.
+    top_props: MassProperties,
+    payload_collider: Option<ColliderHandle>,
     /// Physics steps in a row with a rigid link past [`MAX_LINK_DRIFT_M`].
     drifting: u32,
 }
@@ -186,6 +189,8 @@ impl Sim {
             retraction: [0.0; 3],
             state: SimState::new(n),
             step_count: 0,
+            top_props: MassProperties::default(),
+            payload_collider: None,
             drifting: 0,
             frames,
             rest_poses,
@@ -259,10 +264,8 @@ impl Sim {
                     cfg.modules[k + 1].plate_circumradius(),
                     0.5 * t,
                 );
-            } else if let Some(pl) = &cfg.payload {
-                let (m, rr, h) = (pl.mass_kg, pl.radius_m, pl.height_m);
-                let ix = m * (3.0 * rr * rr + h * h) / 12.0;
-                props += MassProperties::new(Vector::new(0.0, 0.0, 0.5 * h), m, Vector::new(ix, ix, 0.5 * m * rr * rr));
+            } else {
+                self.top_props = props;
             }
             let body = world.insert_body(
                 RigidBodyBuilder::dynamic()
@@ -273,16 +276,6 @@ impl Sim {
             world.insert_collider(prism(g, true)?.build(), Some(body));
             if k + 1 < n {
                 world.insert_collider(prism(&cfg.modules[k + 1], false)?.build(), Some(body));
-            } else if let Some(pl) = &cfg.payload {
-                let c = ColliderBuilder::cylinder(0.5 * pl.height_m, pl.radius_m)
-                    .position(Pose::from_parts(
-                        Vector::new(0.0, 0.0, 0.5 * pl.height_m),
-                        DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
-                    ))
-                    .collision_groups(plate_groups)
-                    .friction(friction)
-                    .density(0.0);
-                world.insert_collider(c.build(), Some(body));
             }
             let f = &self.frames[k];
             for v in 0..3 {
@@ -329,6 +322,45 @@ impl Sim {
         self.world = world;
         self.base = base;
         self.plates = plates;
+        self.mount_payload(self.config.payload);
+        Ok(())
+    }
+
+    /// Puts `payload` (or none) on the top plate: its mass and inertia join the top body's,
+    /// its cylinder collides like a plate.
+    fn mount_payload(&mut self, payload: Option<Payload>) {
+        let Some(&top) = self.plates.last() else { return };
+        if let Some(old) = self.payload_collider.take() {
+            self.world.remove_collider(old);
+        }
+        let mut props = self.top_props;
+        if let Some(pl) = &payload {
+            let (m, r, h) = (pl.mass_kg, pl.radius_m, pl.height_m);
+            let ix = m * (3.0 * r * r + h * h) / 12.0;
+            props += MassProperties::new(Vector::new(0.0, 0.0, 0.5 * h), m, Vector::new(ix, ix, 0.5 * m * r * r));
+            let c = ColliderBuilder::cylinder(0.5 * h, r)
+                .position(Pose::from_parts(
+                    Vector::new(0.0, 0.0, 0.5 * h),
+                    DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+                ))
+                .collision_groups(InteractionGroups::new(PLATES, PLATES | WORLD, InteractionTestMode::And))
+                .friction(self.config.friction)
+                .density(0.0);
+            self.payload_collider = Some(self.world.insert_collider(c.build(), Some(top)));
+        }
+        if let Some(b) = self.world.bodies.get_mut(top) {
+            b.set_additional_mass_properties(props, true);
+        }
+        self.config.payload = payload;
+    }
+
+    /// Mounts `payload` on the top plate, or takes it off (`None`); takes effect from the
+    /// next step (call [`Sim::reset`] to start a run from rest with it).
+    pub fn set_payload(&mut self, payload: Option<Payload>) -> Result<()> {
+        if let Some(p) = &payload {
+            p.validate()?;
+        }
+        self.mount_payload(payload);
         Ok(())
     }
 

@@ -169,3 +169,30 @@ fn command_limits_are_the_minimum_energy_models_reach() {
         assert!((sim.command_limit()[i] - reach[i]).abs() < 1e-9, "{:?} vs {reach:?}", sim.command_limit());
     }
 }
+
+#[test]
+fn a_payload_can_be_mounted_per_run() {
+    let run = |build_with: bool, mount: Option<Option<Payload>>| {
+        let mut config = SimConfig::new(alternating_stack(2, 0.05).expect("stack"));
+        config.payload = build_with.then_some(Payload::THESIS);
+        let mut sim = Sim::new(config).expect("sim");
+        if let Some(p) = mount {
+            sim.set_payload(p).expect("payload");
+        }
+        sim.reset(&[0.5; 6]).expect("reset");
+        for _ in 0..30 {
+            sim.set_command([3e-3, 1e-3, 0.0]).expect("command");
+            sim.control_step().expect("stable");
+        }
+        sim.state().end_effector_m
+    };
+    let built = run(true, None);
+    let mounted = run(false, Some(Some(Payload::THESIS)));
+    assert!((built - mounted).norm() < 1e-9, "{built:?} vs {mounted:?}");
+    let bare = run(false, None);
+    let removed = run(true, Some(None));
+    assert!((bare - removed).norm() < 1e-9, "{bare:?} vs {removed:?}");
+    assert!((built - bare).norm() > 1e-4, "the payload weighs the stack down");
+    let mut sim = Sim::new(SimConfig::new(alternating_stack(1, 0.05).expect("stack"))).expect("sim");
+    assert!(sim.set_payload(Some(Payload { mass_kg: -1.0, ..Payload::THESIS })).is_err());
+}
