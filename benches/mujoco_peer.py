@@ -12,8 +12,8 @@ the same law on the MuJoCo actuators' set-points at 10 Hz), so settled shapes ar
 
 Usage (from the repository root):
     cargo build --release -p reconf-cli
-    python3 -m venv /tmp/mj && /tmp/mj/bin/pip install mujoco==4.0.1 numpy
-    /tmp/mj/bin/python benches/mujoco_peer.py [--cli target/release/reconf-cli]
+    python3 -m venv .venv-mujoco && .venv-mujoco/bin/pip install mujoco==4.0.1 numpy
+    .venv-mujoco/bin/python benches/mujoco_peer.py [--cli target/release/reconf-cli]
 """
 
 import argparse
