@@ -2,7 +2,8 @@
 # Sets up what is missing and runs every test: Rust (fmt, clippy, tests, docs, benches compiled,
 # dependency direction), Python (maturin + pytest) and the firmware (cross build, host tests,
 # emulated board). Safe to rerun; the first run on a fresh machine installs the pinned toolchain
-# (rust-toolchain.toml), a Python virtual environment in .venv and the Debian packages it needs.
+# (rust-toolchain.toml), a Python virtual environment in .venv (with the training extra) and the
+# Debian packages it needs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR=never
@@ -16,6 +17,9 @@ rustup target list --installed | grep -q thumbv7em-none-eabihf || rustup target 
 step "python environment"
 if [ ! -x .venv/bin/python ]; then python3 -m venv .venv; fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r pybridge/requirements-dev.txt
+# The training extra (torch, Stable-Baselines3, Ray Tune, TensorBoard: about 5 GB, installed
+# once) for the PPO + co-optimisation smoke test and the two-trial Ray sweep.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r pybridge/requirements-train.txt
 
 step "rust: format and lints"
 cargo fmt --all --check

@@ -3,6 +3,7 @@
 use pyo3::prelude::*;
 
 mod bistable;
+mod envs;
 mod errors;
 mod origami;
 
@@ -14,5 +15,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     bistable::register(m)?;
     // -- register: origami --
     origami::register(m)?;
+    // -- register: envs --
+    envs::register(m)?;
     Ok(())
 }

@@ -247,6 +247,273 @@ pub fn collisions(
     Ok(part_distances(modules, shapes, obstacles, link_radius)?.into_iter().filter(|d| d.distance <= 0.0).collect())
 }
 
+/// What a part of the chain ran into.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Contact {
+    /// Obstacle `k` of the collider's list.
+    Obstacle(usize),
+    /// The base plane `z = 0` (the fixture under module 1).
+    BasePlane,
+    /// A part of a module at least two places away in the same chain.
+    SelfPart(Part),
+}
+
+/// One collision found by [`ChainCollider::first_collision`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Collision {
+    /// The chain's part.
+    pub part: Part,
+    /// What it touches.
+    pub with: Contact,
+}
+
+#[derive(Debug, Clone)]
+enum PartGeom {
+    /// A plate prism in its plate frame, and the plate frame.
+    Plate(ConvexPolyhedron, ParryPose),
+    /// A link capsule in the base frame, and the same capsule shortened at both ends for
+    /// checks against other modules (its ends belong to the joints on the plates).
+    Link(Capsule, Capsule),
+}
+
+/// Collision checks of one chain against obstacles, the base plane and itself, built once and
+/// updated in place for every shape (no allocation per check: the RL environment's step).
+///
+/// Parts as in [`chain_parts`]. The base plane is hit when any part other than module 1's
+/// bottom plate dips below `z = 0` by more than [`BASE_PLANE_TOLERANCE`]. Self-collision is
+/// checked between modules at least two apart (neighbours share a plate, and their links meet at
+/// it by construction); the two plates of the module in between are left out of that check, as
+/// the solver keeps them apart itself.
+#[derive(Debug, Clone)]
+pub struct ChainCollider {
+    modules: Vec<ModuleGeometry>,
+    obstacles: Vec<Obstacle>,
+    obstacle_shapes: Vec<ObstacleGeom>,
+    link_radius: f64,
+    /// Per module: bottom plate, top plate, 3 verticals, 3 diagonals.
+    parts: Vec<[(Part, PartGeom); 8]>,
+    /// Bounding sphere (centre, radius) of every part, same layout.
+    spheres: Vec<[(Vector3<f64>, f64); 8]>,
+}
+
+#[derive(Debug, Clone)]
+enum ObstacleGeom {
+    Plane(ParryPose, HalfSpace),
+    Convex(ConvexPolyhedron),
+    Cylinder(ParryPose, Cylinder),
+}
+
+/// How far a part may dip below the base plane before it counts as a collision, m (the
+/// joint regions of module 1 sit on the fixture).
+pub const BASE_PLANE_TOLERANCE: f64 = 0.1 * MM;
+
+fn parry_pose(p: &Pose) -> ParryPose {
+    let r = &p.rotation;
+    let col = |j: usize| PVec::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+    let q = Rotation::from_mat3(&Matrix::from_cols(col(0), col(1), col(2))).normalize();
+    ParryPose::from_parts(pv(&p.translation), q)
+}
+
+fn shortened(a: &Vector3<f64>, b: &Vector3<f64>, by: f64, radius: f64) -> Capsule {
+    let d = b - a;
+    let len = d.norm();
+    if len <= 2.0 * by + 1e-9 {
+        let m = 0.5 * (a + b);
+        return Capsule::new(pv(&m), pv(&m), radius);
+    }
+    let u = d / len;
+    Capsule::new(pv(&(a + u * by)), pv(&(b - u * by)), radius)
+}
+
+impl ChainCollider {
+    /// A collider for `modules` (bottom to top) and `obstacles`, links of `link_radius` (m).
+    pub fn new(modules: &[ModuleGeometry], obstacles: &[Obstacle], link_radius: f64) -> Result<Self> {
+        positive("link_radius", link_radius)?;
+        if modules.is_empty() {
+            return Err(OrigamiError::WrongLength { name: "modules", got: 0, expected: 1 });
+        }
+        let obstacle_shapes = obstacles
+            .iter()
+            .map(|o| {
+                Ok(match obstacle_shape(o)? {
+                    ObstacleShape::Plane(p, h) => ObstacleGeom::Plane(p, h),
+                    ObstacleShape::Convex(c) => ObstacleGeom::Convex(c),
+                    ObstacleShape::Cylinder(p, c) => ObstacleGeom::Cylinder(p, c),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut parts = Vec::with_capacity(modules.len());
+        for (m, g) in modules.iter().enumerate() {
+            let thickness = Vector3::new(0.0, 0.0, g.plate_offset().max(1e-6));
+            let mut pts = Vec::with_capacity(6);
+            for v in g.bottom_plate_vertices() {
+                pts.push(*v);
+                pts.push(v - thickness);
+            }
+            let bottom = prism(&pts)?;
+            let mut pts = Vec::with_capacity(6);
+            for v in g.top_plate_vertices() {
+                pts.push(*v);
+                pts.push(v + thickness);
+            }
+            let top = prism(&pts)?;
+            let cap = Capsule::new(PVec::ZERO, PVec::ZERO, link_radius);
+            let link = |part| (part, PartGeom::Link(cap, cap));
+            parts.push([
+                (Part::Plate { module: m, top: false }, PartGeom::Plate(bottom, ParryPose::IDENTITY)),
+                (Part::Plate { module: m, top: true }, PartGeom::Plate(top, ParryPose::IDENTITY)),
+                link(Part::Vertical { module: m, index: 0 }),
+                link(Part::Vertical { module: m, index: 1 }),
+                link(Part::Vertical { module: m, index: 2 }),
+                link(Part::Diagonal { module: m, index: 0 }),
+                link(Part::Diagonal { module: m, index: 1 }),
+                link(Part::Diagonal { module: m, index: 2 }),
+            ]);
+        }
+        let mut me = Self {
+            spheres: vec![[(Vector3::zeros(), 0.0); 8]; modules.len()],
+            modules: modules.to_vec(),
+            obstacles: obstacles.to_vec(),
+            obstacle_shapes,
+            link_radius,
+            parts,
+        };
+        let rest: Vec<ModuleShape> = modules.iter().map(|g| g.rest_shape()).collect();
+        me.update(&rest)?;
+        Ok(me)
+    }
+
+    /// The obstacles.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Moves every part to the chain's shape `shapes` (one per module).
+    pub fn update(&mut self, shapes: &[ModuleShape]) -> Result<()> {
+        if shapes.len() != self.modules.len() {
+            return Err(OrigamiError::WrongLength { name: "shapes", got: shapes.len(), expected: self.modules.len() });
+        }
+        let r = self.link_radius;
+        let mut acc = Pose::IDENTITY;
+        for (m, (g, s)) in self.modules.iter().zip(shapes).enumerate() {
+            let joint_frame = acc.compose(&Pose::translation_z(g.plate_offset()));
+            let top_frame = joint_frame.compose(&s.pose);
+            let plate_r = g.plate_circumradius() + g.plate_offset();
+            let parts = &mut self.parts[m];
+            let spheres = &mut self.spheres[m];
+            if let PartGeom::Plate(_, pose) = &mut parts[0].1 {
+                *pose = parry_pose(&joint_frame);
+            }
+            spheres[0] = (joint_frame.translation, plate_r);
+            if let PartGeom::Plate(_, pose) = &mut parts[1].1 {
+                *pose = parry_pose(&top_frame);
+            }
+            spheres[1] = (top_frame.translation, plate_r);
+            for i in 0..3 {
+                let p = joint_frame.transform_point(&g.bottom_joints()[i]);
+                let q = joint_frame.transform_point(&s.top_joints[i]);
+                parts[2 + i].1 = PartGeom::Link(Capsule::new(pv(&p), pv(&q), r), shortened(&p, &q, 2.0 * r, r));
+                spheres[2 + i] = (0.5 * (p + q), 0.5 * (q - p).norm() + r);
+                let (pb, qt) = g.diagonal_ends(i);
+                let p = joint_frame.transform_point(&g.bottom_joints()[pb]);
+                let q = joint_frame.transform_point(&s.top_joints[qt]);
+                parts[5 + i].1 = PartGeom::Link(Capsule::new(pv(&p), pv(&q), r), shortened(&p, &q, 2.0 * r, r));
+                spheres[5 + i] = (0.5 * (p + q), 0.5 * (q - p).norm() + r);
+            }
+            acc = acc.compose(&g.outer_pose(s));
+        }
+        Ok(())
+    }
+
+    fn lowest_z(geom: &PartGeom) -> f64 {
+        match geom {
+            PartGeom::Plate(c, pose) => {
+                c.points().iter().map(|p| pose.transform_point(*p).z).fold(f64::INFINITY, f64::min)
+            }
+            PartGeom::Link(c, _) => c.segment.a.z.min(c.segment.b.z) - c.radius,
+        }
+    }
+
+    fn touches_obstacle(geom: &PartGeom, o: &ObstacleGeom) -> bool {
+        let (pose, shape): (ParryPose, &dyn Shape) = match geom {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(c, _) => (ParryPose::IDENTITY, c),
+        };
+        let hit = match o {
+            ObstacleGeom::Plane(p, h) => query::intersection_test(p, h, &pose, shape),
+            ObstacleGeom::Convex(c) => query::intersection_test(&ParryPose::IDENTITY, c, &pose, shape),
+            ObstacleGeom::Cylinder(p, c) => query::intersection_test(p, c, &pose, shape),
+        };
+        // Every pair here is supported (convex shapes and a half-space); an unsupported pair
+        // would be a programming error, and counts as a collision rather than a silent miss.
+        hit.map_or(true, |h| h.intersecting)
+    }
+
+    fn touches_part(a: &PartGeom, b: &PartGeom) -> bool {
+        let (pa, sa): (ParryPose, &dyn Shape) = match a {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
+        };
+        let (pb, sb): (ParryPose, &dyn Shape) = match b {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
+        };
+        query::intersection_test(&pa, sa, &pb, sb).map_or(true, |h| h.intersecting)
+    }
+
+    /// The first collision of the present shape (obstacles first, then the base plane if
+    /// `base_plane`, then other modules if `self_collision`), or `None`.
+    pub fn first_collision(&self, base_plane: bool, self_collision: bool) -> Option<Collision> {
+        for (k, o) in self.obstacle_shapes.iter().enumerate() {
+            for module in &self.parts {
+                for (part, geom) in module {
+                    if Self::touches_obstacle(geom, o) {
+                        return Some(Collision { part: *part, with: Contact::Obstacle(k) });
+                    }
+                }
+            }
+        }
+        if base_plane {
+            for (m, module) in self.parts.iter().enumerate() {
+                for (j, (part, geom)) in module.iter().enumerate() {
+                    if m == 0 && j == 0 {
+                        continue;
+                    }
+                    let (c, r) = self.spheres[m][j];
+                    if c.z - r < 0.0 && Self::lowest_z(geom) < -BASE_PLANE_TOLERANCE {
+                        return Some(Collision { part: *part, with: Contact::BasePlane });
+                    }
+                }
+            }
+        }
+        if self_collision {
+            let n = self.parts.len();
+            for a in 0..n {
+                for b in a + 2..n {
+                    for (ja, (pa, ga)) in self.parts[a].iter().enumerate() {
+                        for (jb, (pb, gb)) in self.parts[b].iter().enumerate() {
+                            // Module a's top plate and module a+2's bottom plate are the two
+                            // plates of module a+1.
+                            if b == a + 2 && ja == 1 && jb == 0 {
+                                continue;
+                            }
+                            let (ca, ra) = self.spheres[a][ja];
+                            let (cb, rb) = self.spheres[b][jb];
+                            if (ca - cb).norm_squared() > (ra + rb) * (ra + rb) {
+                                continue;
+                            }
+                            if Self::touches_part(ga, gb) {
+                                return Some(Collision { part: *pa, with: Contact::SelfPart(*pb) });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -294,6 +561,29 @@ mod tests {
         let across = post(0.0, [std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
         assert!(!collisions(&modules, &rest, &[across], DEFAULT_LINK_RADIUS).expect("query").is_empty());
         assert!(collisions(&modules, &rest, &[post(-50.0, [0.0; 3])], DEFAULT_LINK_RADIUS).expect("query").is_empty());
+    }
+
+    #[test]
+    fn collider_agrees_with_the_distance_queries() {
+        let modules = crate::geometry::alternating_stack(5, 0.05).expect("stack");
+        let rest: Vec<ModuleShape> = modules.iter().map(|g| g.rest_shape()).collect();
+        let wall = |x: f64, z: f64| Obstacle::Cuboid {
+            centre: [(x - 0.5) * MM, 0.0, 0.5 * z * MM],
+            half_extents: [0.5 * MM, 100.0 * MM, 0.5 * z * MM],
+            euler_xyz: [0.0; 3],
+        };
+        for (x, z, hit) in [(-25.0, 60.0, false), (-10.0, 60.0, true), (-25.0, 400.0, false), (30.0, 5.0, false)] {
+            let c = ChainCollider::new(&modules, &[wall(x, z)], DEFAULT_LINK_RADIUS).expect("collider");
+            let d = part_distances(&modules, &rest, &[wall(x, z)], DEFAULT_LINK_RADIUS).expect("query");
+            let touching = d.iter().any(|p| p.distance <= 0.0);
+            assert_eq!(touching, hit, "distance query at x = {x}, z = {z}");
+            assert_eq!(
+                c.first_collision(true, true).is_some(),
+                hit,
+                "collider at x = {x}, z = {z}: {:?}",
+                c.first_collision(true, true)
+            );
+        }
     }
 
     #[test]

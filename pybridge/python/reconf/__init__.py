@@ -24,6 +24,9 @@ from reconf._native import (
 
 __version__ = _native.__version__
 
+# Registers the Gymnasium environments (reconf/OrigamiReach*-v0).
+from reconf import envs  # noqa: E402
+
 __all__ = [
     "ConvergenceError",
     "InfeasibleError",
@@ -37,5 +40,6 @@ __all__ = [
     "inverse_el_angles",
     "inverse_el_barriers",
     "inverse_el_single",
+    "envs",
     "phase_diagram",
 ]

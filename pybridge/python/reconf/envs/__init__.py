@@ -1,0 +1,39 @@
+"""Gymnasium environments of chapter 4, registered when ``reconf`` is imported:
+
+* ``reconf/OrigamiReachKinematic-v0`` (:class:`OrigamiReachKinematicEnv`, section 4.2.2);
+* ``reconf/OrigamiReachPhysics-v0`` (:class:`OrigamiReachPhysicsEnv`, section 4.3).
+
+``gymnasium.make_vec(id, num_envs=N)`` returns :class:`ReconfVectorEnv`, stepped in Rust over
+all cores; ``reconf.envs.sb3.make_sb3_vec_env(id, N)`` the Stable-Baselines3 face of the same
+core (needs the ``train`` extra).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from reconf.envs.reach import OrigamiReachKinematicEnv, OrigamiReachPhysicsEnv
+from reconf.envs.vector import ReconfVectorEnv
+
+__all__ = ["KINEMATIC_ID", "PHYSICS_ID", "OrigamiReachKinematicEnv", "OrigamiReachPhysicsEnv", "ReconfVectorEnv"]
+
+KINEMATIC_ID = "reconf/OrigamiReachKinematic-v0"
+PHYSICS_ID = "reconf/OrigamiReachPhysics-v0"
+
+
+def _register() -> None:
+    if KINEMATIC_ID not in gym.registry:
+        gym.register(
+            id=KINEMATIC_ID,
+            entry_point="reconf.envs.reach:OrigamiReachKinematicEnv",
+            vector_entry_point="reconf.envs.vector:kinematic_vector_entry_point",
+        )
+    if PHYSICS_ID not in gym.registry:
+        gym.register(
+            id=PHYSICS_ID,
+            entry_point="reconf.envs.reach:OrigamiReachPhysicsEnv",
+            vector_entry_point="reconf.envs.vector:physics_vector_entry_point",
+        )
+
+
+_register()

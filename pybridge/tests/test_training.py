@@ -1,0 +1,80 @@
+"""The training integrations cannot silently break: the design distribution's update, a short
+PPO + co-optimisation run through ``reconf-train`` and its evaluation, and a two-trial Ray Tune
+sweep (needs the ``train`` extra, which the test command installs)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from reconf.coopt import DesignDistribution
+
+
+def test_score_function_update_moves_the_design_towards_higher_returns():
+    rng = np.random.default_rng(0)
+    d = DesignDistribution.initial(4, seed=1)
+    target = np.array([0.5, 2.4, 1.0, 2.0])
+    start = np.abs(d.mean - target).sum()
+    for _ in range(200):
+        w = d.mean + d.std * rng.standard_normal((32, 4))
+        r = -np.abs(np.clip(w, 0.4, 2.5) - target).sum(axis=1)
+        d.update(w, r)
+    assert np.abs(d.mean - target).sum() < 0.25 * start
+    assert np.all(d.std < 0.3) and np.all(d.std >= d.min_std)
+
+
+def test_goal_conditioned_update_learns_the_goal_dependence():
+    rng = np.random.default_rng(1)
+    d = DesignDistribution.initial(2, seed=2, goal_conditioned=True)
+    for _ in range(400):
+        x = rng.uniform(-1, 1, (32, 3))
+        mu = d.mean + x @ d.goal_gain.T
+        w = mu + d.std * rng.standard_normal((32, 2))
+        best = np.stack([1.4 + 0.5 * x[:, 0], 1.4 - 0.5 * x[:, 2]], axis=1)
+        d.update(w, -np.abs(w - best).sum(axis=1), x)
+    assert d.goal_gain[0, 0] == pytest.approx(0.5, abs=0.15)
+    assert d.goal_gain[1, 2] == pytest.approx(-0.5, abs=0.15)
+
+
+def test_ppo_with_coopt_trains_saves_and_evaluates(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from reconf.train import eval_main, main
+
+    out = tmp_path / "run"
+    rc = main(["reconf/OrigamiReachPhysics-v0", "--steps", "3000", "--num-envs", "4", "--n-steps", "128",
+               "--batch-size", "128", "--design", "coopt", "--out", str(out), "--no-progress", "--eval-episodes", "2",
+               "--env", "max_steps=40"])
+    assert rc == 0
+    for f in ("model.zip", "vecnormalize.pkl", "design.json", "settings.json", "progress.csv", "result.json", "curve.csv"):
+        assert (out / f).exists(), f
+    design = json.loads((out / "design.json").read_text())
+    assert len(design["mean"]) == 6 and all(0.4 <= m <= 2.5 for m in design["mean"])
+    rows = (out / "progress.csv").read_text().splitlines()
+    assert "design/std_mean" in rows[0] and len(rows) >= 3
+    assert eval_main([str(out), "--episodes", "2", "--csv", str(out / "eval.csv"), "--plot", str(out / "eval.svg")]) == 0
+    assert (out / "eval.svg").read_text().lstrip().startswith("<?xml")
+    assert len((out / "eval.csv").read_text().splitlines()) > 2
+
+
+def test_fixed_design_kinematic_run(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from reconf.train import main
+
+    out = tmp_path / "fixed"
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--num-envs", "4", "--n-steps", "128",
+                 "--batch-size", "128", "--design", "fixed:1.0", "--out", str(out), "--no-progress",
+                 "--eval-episodes", "1"]) == 0
+    assert json.loads((out / "design.json").read_text())["mean"] == [1.0] * 15
+    with pytest.raises(SystemExit, match="within"):
+        main(["reconf/OrigamiReachKinematic-v0", "--design", "fixed:9", "--out", str(out), "--steps", "10"])
+
+
+def test_two_trial_ray_sweep(tmp_path):
+    pytest.importorskip("ray.tune")
+    from reconf.train import sweep
+
+    rows = sweep("reconf/OrigamiReachPhysics-v0", [1, 2], ["coopt"], steps=1024, out=str(tmp_path / "sweep"),
+                 address=None, cpus_per_trial=1, env_kwargs={"max_steps": 30}, num_envs=2)
+    assert len(rows) == 2 and all("error" not in r for r in rows), rows
+    table = (tmp_path / "sweep" / "sweep.csv").read_text().splitlines()
+    assert len(table) == 3 and table[0].startswith("seed,design,success_rate")
