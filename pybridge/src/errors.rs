@@ -149,6 +149,15 @@ pub fn origami(err: reconf_origami::OrigamiError) -> PyErr {
     use reconf_origami::OrigamiError as E;
     match &err {
         E::BeyondReach { .. } => InfeasibleError::new_err(err.to_string(), None),
+        E::Unreachable { nearest_mm, distance_mm, .. } => {
+            let nearest = Python::attach(|py| -> Option<Py<PyAny>> {
+                let d = PyDict::new(py);
+                d.set_item("end_effector_mm", nearest_mm.to_vec()).ok()?;
+                d.set_item("distance_mm", *distance_mm).ok()?;
+                Some(d.into_any().unbind())
+            });
+            InfeasibleError::new_err(err.to_string(), nearest)
+        }
         E::NotConverged { .. } | E::NoPose { .. } => ConvergenceError::new_err(err.to_string()),
         _ => InvalidParameterError::new_err(err.to_string()),
     }

@@ -370,6 +370,81 @@ impl ThreeTendonChain {
         Ok(d)
     }
 
+    /// Design by optimisation: stiffnesses S (N·m/rad, 0.4-2.5) and displacements D (mm)
+    /// whose quasi-static shape reaches `goal_mm` with every plate and link at least
+    /// `clearance_mm` from the chain's obstacles, the base plane and the other modules, the
+    /// tensions within `max_tension_n`, and `objective` ("tension", "energy", "clearance") or
+    /// the distance to `closest_to` (S) made smallest; `path=K` adds a collision-free tendon
+    /// path from rest as K waypoints. Returns `stiffness`, `tendon_mm`, `path_mm` (K x 3),
+    /// `path_track_mm` (the end effector along it), `end_effector_mm`, `error_mm`,
+    /// `min_clearance_mm`, `max_tension_n`, `tensions_n`, `energy_j`, `converged`, `solves`.
+    /// A goal no design reaches raises `InfeasibleError` (`args[1]`: the closest end effector).
+    #[pyo3(signature = (goal_mm, objective="tension", path=0, fixed_stiffness=None, closest_to=None, max_tension_n=1000.0, clearance_mm=0.5, tolerance_mm=0.05, starts=8, seed=1))]
+    #[allow(clippy::too_many_arguments)]
+    fn design_reach<'py>(
+        &mut self,
+        py: Python<'py>,
+        goal_mm: [f64; 3],
+        objective: &str,
+        path: usize,
+        fixed_stiffness: Option<Vec<f64>>,
+        closest_to: Option<Vec<f64>>,
+        max_tension_n: f64,
+        clearance_mm: f64,
+        tolerance_mm: f64,
+        starts: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use reconf_origami::{DesignOptions, Objective};
+        let objective = match (closest_to, objective) {
+            (Some(s), _) => Objective::ClosestTo(s),
+            (None, "tension") => Objective::Tension,
+            (None, "energy") => Objective::Energy,
+            (None, "clearance") => Objective::Clearance,
+            (None, other) => {
+                return Err(errors::InvalidParameterError::new_err(format!(
+                    "objective must be 'tension', 'energy' or 'clearance', got {other:?}"
+                )));
+            }
+        };
+        let options = DesignOptions {
+            obstacles: self.obstacles.clone(),
+            link_radius: self.link_radius,
+            clearance_margin: clearance_mm * MM,
+            max_tension: max_tension_n,
+            objective,
+            fixed_stiffness,
+            starts,
+            seed,
+            tolerance: tolerance_mm * MM,
+            path_waypoints: path,
+            ..DesignOptions::default()
+        };
+        let goal = goal_mm.map(|g| g * MM);
+        let solver = &mut self.solver;
+        let r = py.detach(|| solver.design_reach(goal, &options)).map_err(errors::origami)?;
+        let d = PyDict::new(py);
+        let mm3 = |v: &[f64; 3]| v.map(|x| x / MM).to_vec();
+        d.set_item("stiffness", PyArray1::from_vec(py, r.stiffness.clone()))?;
+        d.set_item("tendon_mm", PyArray1::from_vec(py, mm3(&r.displacements)))?;
+        let path: Vec<Vec<f64>> = r.path.iter().map(mm3).collect();
+        d.set_item("path_mm", PyArray1::from_vec(py, path.concat()).reshape([path.len(), 3])?)?;
+        let track: Vec<Vec<f64>> = r.path_track.iter().map(mm3).collect();
+        d.set_item("path_track_mm", PyArray1::from_vec(py, track.concat()).reshape([track.len(), 3])?)?;
+        d.set_item("end_effector_mm", PyArray1::from_vec(py, mm3(&r.solution.end_effector)))?;
+        d.set_item("error_mm", r.error / MM)?;
+        d.set_item("min_clearance_mm", r.min_clearance.min(r.path_min_clearance) / MM)?;
+        d.set_item("max_tension_n", r.max_tension)?;
+        d.set_item("tensions_n", r.solution.tensions.to_vec())?;
+        d.set_item("energy_j", r.solution.energy)?;
+        d.set_item("converged", r.converged)?;
+        d.set_item("solves", r.solves)?;
+        self.last_stiffness.clone_from(&r.stiffness);
+        self.last = r.solution;
+        self.has_last = true;
+        Ok(d)
+    }
+
     /// Sensitivities of the last solution to the design and the command (implicit function
     /// theorem through its active set): numpy Jacobians whose 3N + 3 columns are the
     /// stiffnesses S (per N·m/rad) then the tendon displacements D (per mm).

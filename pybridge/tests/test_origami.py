@@ -186,3 +186,21 @@ def test_closest_reach_finds_the_thesis_goal():
     again = chain.solve(design["stiffness"], design["tendon_mm"], warm=False)
     assert np.allclose(again["end_effector_mm"], [-50.0, 0.0, 50.0], atol=0.1)
     assert chain.sensitivity()["d_end_effector_mm"].shape == (3, 18)
+
+
+def test_design_reach_returns_a_checked_design_and_path():
+    import reconf.origami as o
+
+    chain = o.ThreeTendonChain(["CW", "CCW"])
+    r = chain.design_reach([-50.0, 0.0, 70.0], path=4)
+    assert r["converged"] and r["error_mm"] < 0.05
+    assert r["path_mm"].shape == (4, 3) and np.allclose(r["path_mm"][0], 0.0)
+    assert np.allclose(r["path_mm"][-1], r["tendon_mm"])
+    assert np.all((r["stiffness"] >= 0.4) & (r["stiffness"] <= 2.5))
+    again = chain.solve(r["stiffness"], r["tendon_mm"], warm=False)
+    assert np.linalg.norm(again["end_effector_mm"] - [-50.0, 0.0, 70.0]) < 0.05
+    with pytest.raises(reconf.InfeasibleError) as e:
+        chain.design_reach([0.0, 0.0, 200.0], starts=2)
+    assert abs(e.value.args[1]["end_effector_mm"][2] - 101.0) < 1.0
+    with pytest.raises(reconf.InvalidParameterError, match="objective"):
+        chain.design_reach([0.0, 0.0, 90.0], objective="speed")

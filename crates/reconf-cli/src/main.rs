@@ -8,6 +8,7 @@
 //! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr).
 
 mod bistable;
+mod design;
 mod hw;
 mod origami;
 mod output;
@@ -62,6 +63,8 @@ enum Command {
     EnumerateShapes(origami::EnumerateArgs),
     /// Origami stack: physics simulation (rapier) under tendon commands (section 4.3).
     Simulate(simulate::SimulateArgs),
+    /// Origami stack: stiffnesses and a tendon path reaching a goal clear of obstacles (design by optimisation).
+    DesignReach(design::DesignArgs),
     // -- command variants: hardware link --
     /// Talk to the robot's controller over a serial port.
     Hw(hw::HwArgs),
@@ -82,6 +85,7 @@ fn main() -> ExitCode {
         Command::SolveShape(args) => origami::solve_shape(args),
         Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
         Command::Simulate(args) => simulate::simulate(args),
+        Command::DesignReach(args) => design::design_reach(args),
         // -- dispatch: hardware --
         Command::Hw(args) => hw::run(args),
     };

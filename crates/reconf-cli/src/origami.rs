@@ -884,15 +884,15 @@ pub fn enumerate_shapes(args: EnumerateArgs) -> Result<()> {
     print(&text)
 }
 
-fn plot_err(e: impl std::fmt::Display) -> anyhow::Error {
+pub(crate) fn plot_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("plotting failed: {e}")
 }
 
 /// Joint positions of the whole stack in the base frame (mm): per module, bottom and top
 /// joints.
-type Triangle = [[f64; 3]; 3];
+pub(crate) type Triangle = [[f64; 3]; 3];
 
-fn stack_joints(modules: &[ModuleGeometry], shapes: &[ModuleShape]) -> Vec<(Triangle, Triangle)> {
+pub(crate) fn stack_joints(modules: &[ModuleGeometry], shapes: &[ModuleShape]) -> Vec<(Triangle, Triangle)> {
     let mut acc = reconf_origami::Pose::IDENTITY;
     let mut out = Vec::new();
     for (g, s) in modules.iter().zip(shapes) {

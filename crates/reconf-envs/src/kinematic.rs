@@ -10,8 +10,11 @@
 //!   puts a plate corner through x = -25 mm, and every design found by
 //!   `ThreeTendonSolver::closest_reach` reaches the goal with module 1's top plate there;
 //!   obstacle 2 is the same wall at x = -60 mm for z in [135, 200] mm (as printed);
-//! * `r_c = 10`, `r_s = 5`, `r_d = 1` with `d` in mm (the distance term is then 5 at the goal
-//!   and 0.02 at the start, `0.2 + d` keeping it finite);
+//! * `r_c = 10`, `r_s = 20`, `r_d = 20` with `d` in mm (the distance term is then 100 at the
+//!   goal, 6.2 at the 3 mm success radius and 0.09 at the start, `0.2 + d` keeping it finite).
+//!   With `r_d = 1` the term is so small against the collision penalty that PPO learns to keep
+//!   the arm still (measured: 0 % success and the arm at rest after 1 M steps); with 20 it
+//!   moves towards the goal (see `docs/results-rl.md`);
 //! * a collision ends the episode (the model has no contact forces to stop the arm); reaching
 //!   the goal does not (the success bonus is paid on every step within 3 mm);
 //! * the action changes the tendon displacements by at most 5 mm per step (the model is
@@ -105,8 +108,8 @@ impl Default for KinematicReachConfig {
             max_step_mm: 5.0,
             max_steps: 150,
             collision_penalty: 10.0,
-            success_bonus: 5.0,
-            distance_scale: 1.0,
+            success_bonus: 20.0,
+            distance_scale: 20.0,
             success_mm: 3.0,
             terminate_on_collision: true,
             terminate_on_success: false,

@@ -11,8 +11,12 @@ use reconf_envs::{Env, KinematicReachConfig, PhysicsReachConfig};
 
 #[test]
 fn kinematic_steps_do_not_allocate() {
-    let mut env =
-        Env::new(TaskConfig::Kinematic(KinematicReachConfig { max_steps: 1000, ..Default::default() })).expect("env");
+    let mut env = Env::new(TaskConfig::Kinematic(KinematicReachConfig {
+        max_steps: 1000,
+        obstacle_1: false,
+        ..Default::default()
+    }))
+    .expect("env");
     let mut obs = vec![0.0; env.observation_len()];
     env.reset(Some(2), None, None, &mut obs).expect("reset");
     // Warm up (the solution buffers fill on the first solves).

@@ -34,7 +34,7 @@ fn kinematic_reward_is_eq_4_13_and_a_collision_ends_the_episode() {
     let r = env.step(&[0.2, 0.0, 0.0], &mut obs).unwrap();
     assert!((obs[0] - 1.0).abs() < 1e-9, "a = 0.2 pulls 1 mm: {}", obs[0]);
     let d = r.distance_mm;
-    assert!((r.terms[2] - 1.0 / (0.2 + d)).abs() < 1e-12);
+    assert!((r.terms[2] - 20.0 / (0.2 + d)).abs() < 1e-12);
     assert_eq!(r.terms[0], 0.0);
     assert_eq!(r.terms[1], 0.0);
     assert!((r.reward - r.terms.iter().sum::<f64>()).abs() < 1e-15);

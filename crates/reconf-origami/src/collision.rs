@@ -303,6 +303,39 @@ enum ObstacleGeom {
     Cylinder(ParryPose, Cylinder),
 }
 
+/// A pair whose clearance a design keeps positive ([`ChainCollider::clearances`]); `part`
+/// indexes a module's parts: bottom plate, top plate, verticals 0-2, diagonals 0-2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ClearancePair {
+    /// A part against obstacle `obstacle`.
+    Obstacle {
+        /// Obstacle index.
+        obstacle: usize,
+        /// Module.
+        module: usize,
+        /// Part within the module.
+        part: usize,
+    },
+    /// A part against the base plane.
+    BasePlane {
+        /// Module.
+        module: usize,
+        /// Part within the module.
+        part: usize,
+    },
+    /// Parts of two modules at least two apart.
+    SelfPair {
+        /// Lower module.
+        a: usize,
+        /// Its part.
+        part_a: usize,
+        /// Upper module.
+        b: usize,
+        /// Its part.
+        part_b: usize,
+    },
+}
+
 /// How far a part may dip below the base plane before it counts as a collision, m (the
 /// joint regions of module 1 sit on the fixture).
 pub const BASE_PLANE_TOLERANCE: f64 = 0.1 * MM;
@@ -459,6 +492,109 @@ impl ChainCollider {
             PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
         };
         query::intersection_test(&pa, sa, &pb, sb).map_or(true, |h| h.intersecting)
+    }
+
+    fn obstacle_distance(geom: &PartGeom, o: &ObstacleGeom) -> f64 {
+        let (pose, shape): (ParryPose, &dyn Shape) = match geom {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(c, _) => (ParryPose::IDENTITY, c),
+        };
+        let d = match o {
+            ObstacleGeom::Plane(p, h) => query::distance(p, h, &pose, shape),
+            ObstacleGeom::Convex(c) => query::distance(&ParryPose::IDENTITY, c, &pose, shape),
+            ObstacleGeom::Cylinder(p, c) => query::distance(p, c, &pose, shape),
+        };
+        d.map_or(0.0, |d| d.distance)
+    }
+
+    fn part_distance(a: &PartGeom, b: &PartGeom) -> f64 {
+        let (pa, sa): (ParryPose, &dyn Shape) = match a {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
+        };
+        let (pb, sb): (ParryPose, &dyn Shape) = match b {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
+        };
+        query::distance(&pa, sa, &pb, sb).map_or(0.0, |d| d.distance)
+    }
+
+    /// The clearance of one pair in the present shape, m (0 when touching or overlapping; for
+    /// the base plane, the part's height above it plus [`BASE_PLANE_TOLERANCE`], which may be
+    /// negative).
+    pub fn pair_clearance(&self, pair: &ClearancePair) -> f64 {
+        match *pair {
+            ClearancePair::Obstacle { obstacle, module, part } => {
+                Self::obstacle_distance(&self.parts[module][part].1, &self.obstacle_shapes[obstacle])
+            }
+            ClearancePair::BasePlane { module, part } => {
+                Self::lowest_z(&self.parts[module][part].1) + BASE_PLANE_TOLERANCE
+            }
+            ClearancePair::SelfPair { a, part_a, b, part_b } => {
+                Self::part_distance(&self.parts[a][part_a].1, &self.parts[b][part_b].1)
+            }
+        }
+    }
+
+    /// Every pair whose clearance is below `cutoff` (m) in the present shape, with it: the
+    /// constraints a design must keep positive. Pairs are those [`Self::first_collision`]
+    /// checks.
+    pub fn clearances(&self, base_plane: bool, self_collision: bool, cutoff: f64, out: &mut Vec<(ClearancePair, f64)>) {
+        out.clear();
+        for (k, o) in self.obstacle_shapes.iter().enumerate() {
+            for (m, module) in self.parts.iter().enumerate() {
+                for (j, (_, geom)) in module.iter().enumerate() {
+                    let d = Self::obstacle_distance(geom, o);
+                    if d < cutoff {
+                        out.push((ClearancePair::Obstacle { obstacle: k, module: m, part: j }, d));
+                    }
+                }
+            }
+        }
+        if base_plane {
+            for (m, module) in self.parts.iter().enumerate() {
+                for (j, (_, geom)) in module.iter().enumerate() {
+                    if m == 0 && j == 0 {
+                        continue;
+                    }
+                    let (c, r) = self.spheres[m][j];
+                    if c.z - r < cutoff {
+                        let d = Self::lowest_z(geom) + BASE_PLANE_TOLERANCE;
+                        if d < cutoff {
+                            out.push((ClearancePair::BasePlane { module: m, part: j }, d));
+                        }
+                    }
+                }
+            }
+        }
+        if self_collision {
+            let n = self.parts.len();
+            for a in 0..n {
+                for b in a + 2..n {
+                    for ja in 0..8 {
+                        for jb in 0..8 {
+                            if b == a + 2 && ja == 1 && jb == 0 {
+                                continue;
+                            }
+                            let (ca, ra) = self.spheres[a][ja];
+                            let (cb, rb) = self.spheres[b][jb];
+                            if (ca - cb).norm() - ra - rb > cutoff {
+                                continue;
+                            }
+                            let d = Self::part_distance(&self.parts[a][ja].1, &self.parts[b][jb].1);
+                            if d < cutoff {
+                                out.push((ClearancePair::SelfPair { a, part_a: ja, b, part_b: jb }, d));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The part of a pair, for reports.
+    pub fn part(&self, module: usize, part: usize) -> Part {
+        self.parts[module][part].0
     }
 
     /// The first collision of the present shape (obstacles first, then the base plane if

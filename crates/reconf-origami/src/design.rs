@@ -27,11 +27,14 @@ pub struct ReachOptions {
     pub tolerance: f64,
     /// Iterations per start.
     pub max_iterations: usize,
+    /// The first start's stiffness (N·m/rad; default the middle of the range), when the
+    /// stiffness is free.
+    pub first_stiffness: Option<Vec<f64>>,
 }
 
 impl Default for ReachOptions {
     fn default() -> Self {
-        Self { fixed_stiffness: None, starts: 16, seed: 1, tolerance: 1e-6, max_iterations: 200 }
+        Self { fixed_stiffness: None, starts: 16, seed: 1, tolerance: 1e-6, max_iterations: 200, first_stiffness: None }
     }
 }
 
@@ -51,7 +54,7 @@ pub struct ReachDesign {
 }
 
 /// splitmix64 in [0, 1).
-fn uniform(state: &mut u64) -> f64 {
+pub(crate) fn splitmix(state: &mut u64) -> f64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -94,8 +97,16 @@ impl ThreeTendonSolver {
         let mut out = ThreeTendonSolution::empty();
         for start in 0..options.starts.max(1) {
             let mut z: Vec<f64> = (0..n_z)
-                .map(|k| if start == 0 { if k < n_z - 3 { 0.5 } else { 0.3 } } else { uniform(&mut rng) })
+                .map(|k| if start == 0 { if k < n_z - 3 { 0.5 } else { 0.3 } } else { splitmix(&mut rng) })
                 .collect();
+            if start == 0
+                && free_s
+                && let Some(s0) = options.first_stiffness.as_ref().filter(|s0| s0.len() == n_s)
+            {
+                for (zk, v) in z.iter_mut().zip(s0) {
+                    *zk = ((v - s_lo) / (s_hi - s_lo)).clamp(0.0, 1.0);
+                }
+            }
             let (s, d) = unpack(&z);
             if self.solve_into(&s, d, false, Method::Auto, &mut out).is_err() {
                 continue;

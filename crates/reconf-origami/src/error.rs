@@ -56,6 +56,21 @@ pub enum OrigamiError {
         /// Why it stopped.
         reason: String,
     },
+    /// No design within the search reaches the goal under the constraints.
+    #[error(
+        "no design reaches the goal within {tolerance_mm} mm {why}: the closest found is {distance_mm:.3} mm away at ({:.2}, {:.2}, {:.2}) mm",
+        nearest_mm[0], nearest_mm[1], nearest_mm[2]
+    )]
+    Unreachable {
+        /// The closest end effector found, mm.
+        nearest_mm: [f64; 3],
+        /// Its distance from the goal, mm.
+        distance_mm: f64,
+        /// The reach tolerance, mm.
+        tolerance_mm: f64,
+        /// Which constraints (if any) the closest design violates or why it stopped.
+        why: String,
+    },
     /// A parameter vector has the wrong length.
     #[error("`{name}` has {got} entries, expected {expected}")]
     WrongLength {

@@ -150,7 +150,7 @@ class OrigamiReachKinematicEnv(_ReachEnv):
     ``max_step_mm`` (5 mm), clipped to [0, reach].
 
     Reward (Eq. 4.13): ``-r_c 1(collision) + r_s 1(d < 3 mm) + r_d / (0.2 + d)`` with d in mm,
-    ``r_c = collision_penalty = 10``, ``r_s = success_bonus = 5``, ``r_d = distance_scale = 1``
+    ``r_c = collision_penalty = 10``, ``r_s = success_bonus = 20``, ``r_d = distance_scale = 20``
     (the thesis prints none of them). Terms in ``info``: ``reward_collision``,
     ``reward_success``, ``reward_distance``. A collision (any plate or link against an
     obstacle, below the base plane, or against a module two or more places away) ends the
