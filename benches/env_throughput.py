@@ -39,7 +39,7 @@ class MujocoReachEnv(gym.Env):
         self.d = mujoco.MjData(self.m)
         self.goal = np.asarray(goal_mm) * 1e-3
         self.max_steps = max_steps
-        self.plates = [self.m.body(f"plate{k}").id for k in (1, 2)]
+        self.plates = [self.m.body(f"plate{k}").id for k in (0, 1)]
         self.observation_space = gym.spaces.Box(-1e4, 1e4, (21,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
 

@@ -101,8 +101,8 @@ impl Default for DesignOptions {
             tolerance: 0.05 * MM,
             max_iterations: 60,
             path_waypoints: 0,
-            path_resolution: 2.0 * MM,
-            path_max_nodes: 800,
+            path_resolution: 3.0 * MM,
+            path_max_nodes: 400,
         }
     }
 }
