@@ -127,8 +127,8 @@ def main() -> None:
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    print("| run | env steps | train wall (s) | eval success | final error (mm) | first eval >= 95 % (steps) | design mean (N·m/rad) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| run | env steps | train wall (s) | first eval >= 95 % (steps, wall s) | eval: mean design, mean action | eval: sampled design and actions (50) | training episodes (last 100) | design mean (std), N·m/rad |")
+    print("|---|---|---|---|---|---|---|---|")
     for run in sorted(p for p in Path(a.runs).iterdir() if (p / "model.zip").exists()):
         name = run.name
         settings = json.loads((run / "settings.json").read_text())
@@ -139,9 +139,15 @@ def main() -> None:
         if "Kinematic" in settings["env_id"]:
             final_shape(a.cli, settings, ev, out / f"rl-{name}-final.svg")
         first = res.get("first_step_eval_success_95")
-        print(f"| {name} | {res['train_steps']:,} | {res['train_wall_s']:.0f} | {res['success_rate']:.0%} | "
-              f"{res['final_error_mm_mean']:.2f} | {first if first is not None else '-'} | "
-              f"{', '.join(f'{v:.2f}' for v in res['design_mean'])} |")
+        wall95 = res.get("wall_s_at_eval_success_95")
+        st = evaluate(run, episodes=50, seed=4242, deterministic=False, sample_design=True)
+        design = ", ".join(f"{m:.2f} ({s:.2f})" for m, s in zip(res["design_mean"], res["design_std"]))
+        train_succ = res.get("train_episode_success_last_100")
+        print(f"| {name} | {res['train_steps']:,} | {res['train_wall_s']:.0f} | "
+              f"{f'{first:,} ({wall95:.0f} s)' if first is not None else 'not reached'} | "
+              f"{res['success_rate']:.0%}, {res['final_error_mm_mean']:.2f} mm | "
+              f"{st['success_rate']:.0%}, median {st['final_error_mm_median']:.2f} mm | "
+              f"{'-' if train_succ is None else f'{train_succ:.0%}'} | {design} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -74,9 +74,12 @@ pub struct PhysicsReachConfig {
     pub stiffness: Option<Vec<f64>>,
 }
 
-/// Default nominal goal of the two-module arm, mm (see the module docs).
+/// Default nominal goal of the two-module arm, mm: the soft-bottom design (0.5 / 2.5 N·m/rad)
+/// reaches it, the uniform one (1.0) ends 11 mm short (see the module docs).
 pub const DEFAULT_GOAL_2_MM: [f64; 3] = [-50.0, 0.0, 70.0];
-/// Default nominal goal of the four-module arm, mm.
+/// Default nominal goal of the four-module arm, mm: in the quasi-static model the soft-bottom
+/// design (0.5 / 2.5 N·m/rad) reaches it, the uniform one (1.0) ends 4.0 mm short, the soft-top
+/// one 24.4 mm short.
 pub const DEFAULT_GOAL_4_MM: [f64; 3] = [-60.0, 0.0, 180.0];
 
 impl Default for PhysicsReachConfig {

@@ -236,9 +236,11 @@ def train(
 
 
 def _evaluate_policy(env_id: str, env_kwargs: dict[str, Any], model: Any, stats: Any, design: Any, fixed: Any,
-                     episodes: int, seed: int, deterministic: bool = True) -> dict[str, Any]:
+                     episodes: int, seed: int, deterministic: bool = True, sample_design: bool = False) -> dict[str, Any]:
     """Episodes on a fresh single environment with the design's mean (a goal-conditioned
-    design at each goal; ``fixed`` when the design is fixed) and the policy."""
+    design at each goal; ``fixed`` when the design is fixed), or a design drawn from the
+    distribution when ``sample_design``, and the policy (its mean action when
+    ``deterministic``, else sampled)."""
     import gymnasium as gym
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -250,7 +252,10 @@ def _evaluate_policy(env_id: str, env_kwargs: dict[str, Any], model: Any, stats:
         if design is not None:
             lo, hi = design.bounds
             x = (goal - nominal) / radius if radius > 0 else np.zeros(3)
-            stiffness = np.clip(design.mean + design.goal_gain @ x, lo, hi)
+            mu = design.mean + design.goal_gain @ x
+            if sample_design:
+                mu = mu + design.std * np.random.default_rng(seed + k).standard_normal(len(mu))
+            stiffness = np.clip(mu, lo, hi)
         else:
             stiffness = np.asarray(fixed, float)
         obs, info = env.reset(seed=seed + k, options={"stiffness": stiffness, "goal_mm": goal})
@@ -275,7 +280,8 @@ def _evaluate_policy(env_id: str, env_kwargs: dict[str, Any], model: Any, stats:
     }
 
 
-def evaluate(run: str | os.PathLike[str], episodes: int = 20, seed: int = 12345, deterministic: bool = True) -> dict[str, Any]:
+def evaluate(run: str | os.PathLike[str], episodes: int = 20, seed: int = 12345, deterministic: bool = True,
+             sample_design: bool = False) -> dict[str, Any]:
     """Replays a saved run on single environments with the learned design's mean (or, for a
     goal-conditioned design, its mean at each goal) and returns success rate, final errors and
     the trajectories."""
@@ -293,7 +299,7 @@ def evaluate(run: str | os.PathLike[str], episodes: int = 20, seed: int = 12345,
     stats.training = False
     model = PPO.load(run / "model.zip", device="cpu")
     return _evaluate_policy(settings["env_id"], settings["env_kwargs"], model, stats, design, None, episodes, seed,
-                            deterministic)
+                            deterministic, sample_design)
 
 
 def _plot(result: dict[str, Any], path: str) -> None:
@@ -434,11 +440,13 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=12345)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mean")
+    p.add_argument("--sample-design", action="store_true",
+                   help="draw each episode's stiffness from the learned distribution instead of its mean")
     p.add_argument("--plot", default=None, help="FILE.svg or FILE.png: tracks and distances")
     p.add_argument("--csv", default=None, help="FILE.csv: every step of every episode")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     a = p.parse_args(argv)
-    r = evaluate(a.run, a.episodes, a.seed, deterministic=not a.stochastic)
+    r = evaluate(a.run, a.episodes, a.seed, deterministic=not a.stochastic, sample_design=a.sample_design)
     summary = {k: v for k, v in r.items() if k != "trajectories"}
     if a.plot:
         _plot(r, a.plot)
