@@ -13,6 +13,23 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Result, STIFFNESS_BOUNDS, invalid};
 
+/// The design a task builds when none is drawn: the configured stiffness (3 per module,
+/// N·m/rad, within the bounds) or 1.0 N·m/rad everywhere.
+pub(crate) fn default_stiffness(configured: &Option<Vec<f64>>, modules: usize) -> Result<Vec<f64>> {
+    let s = match configured {
+        Some(s) if s.len() == 3 * modules => s.clone(),
+        Some(s) => {
+            return Err(invalid(format!(
+                "stiffness has {} entries for {modules} modules (3 per module, N·m/rad)",
+                s.len()
+            )));
+        }
+        None => vec![1.0; 3 * modules],
+    };
+    DesignDistribution::fixed(&s)?;
+    Ok(s)
+}
+
 /// See the module docs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignDistribution {

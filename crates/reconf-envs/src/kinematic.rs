@@ -183,18 +183,7 @@ impl KinematicReach {
         let collider =
             ChainCollider::new(&modules, &obstacles, c.link_radius_mm * MM).map_err(|e| invalid(e.to_string()))?;
         let solver = ThreeTendonSolver::try_new(modules).map_err(|e| invalid(e.to_string()))?;
-        let default_stiffness = match &c.stiffness {
-            Some(s) if s.len() == 3 * c.modules => s.clone(),
-            Some(s) => {
-                return Err(invalid(format!(
-                    "stiffness has {} entries for {} modules (3 per module, N·m/rad)",
-                    s.len(),
-                    c.modules
-                )));
-            }
-            None => vec![1.0; 3 * c.modules],
-        };
-        crate::design::DesignDistribution::fixed(&default_stiffness)?;
+        let default_stiffness = crate::design::default_stiffness(&c.stiffness, c.modules)?;
         Ok(Self {
             reach: solver.reach(),
             solver,

@@ -177,18 +177,7 @@ impl PhysicsReach {
         }
         sc.payload = c.payload.then_some(Payload::THESIS);
         let sim = Sim::new(sc).map_err(|e| invalid(e.to_string()))?;
-        let default_stiffness = match &c.stiffness {
-            Some(s) if s.len() == 3 * c.modules => s.clone(),
-            Some(s) => {
-                return Err(invalid(format!(
-                    "stiffness has {} entries for {} modules (3 per module, N·m/rad)",
-                    s.len(),
-                    c.modules
-                )));
-            }
-            None => vec![1.0; 3 * c.modules],
-        };
-        crate::design::DesignDistribution::fixed(&default_stiffness)?;
+        let default_stiffness = crate::design::default_stiffness(&c.stiffness, c.modules)?;
         let rest = sim.state().tendon_rest_m;
         let limit = sim.command_limit();
         Ok(Self {

@@ -303,6 +303,34 @@ enum ObstacleGeom {
     Cylinder(ParryPose, Cylinder),
 }
 
+impl ObstacleGeom {
+    fn shape(&self) -> (ParryPose, &dyn Shape) {
+        match self {
+            ObstacleGeom::Plane(p, h) => (*p, h),
+            ObstacleGeom::Convex(c) => (ParryPose::IDENTITY, c),
+            ObstacleGeom::Cylinder(p, c) => (*p, c),
+        }
+    }
+}
+
+impl PartGeom {
+    /// The part as checked against obstacles and the base plane.
+    fn full(&self) -> (ParryPose, &dyn Shape) {
+        match self {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(c, _) => (ParryPose::IDENTITY, c),
+        }
+    }
+
+    /// The part as checked against other modules (links trimmed at their joints).
+    fn trimmed(&self) -> (ParryPose, &dyn Shape) {
+        match self {
+            PartGeom::Plate(c, pose) => (*pose, c),
+            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
+        }
+    }
+}
+
 /// A pair whose clearance a design keeps positive ([`ChainCollider::clearances`]); `part`
 /// indexes a module's parts: bottom plate, top plate, verticals 0-2, diagonals 0-2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -468,54 +496,24 @@ impl ChainCollider {
     }
 
     fn touches_obstacle(geom: &PartGeom, o: &ObstacleGeom) -> bool {
-        let (pose, shape): (ParryPose, &dyn Shape) = match geom {
-            PartGeom::Plate(c, pose) => (*pose, c),
-            PartGeom::Link(c, _) => (ParryPose::IDENTITY, c),
-        };
-        let hit = match o {
-            ObstacleGeom::Plane(p, h) => query::intersection_test(p, h, &pose, shape),
-            ObstacleGeom::Convex(c) => query::intersection_test(&ParryPose::IDENTITY, c, &pose, shape),
-            ObstacleGeom::Cylinder(p, c) => query::intersection_test(p, c, &pose, shape),
-        };
+        let ((pose, shape), (po, so)) = (geom.full(), o.shape());
         // Every pair here is supported (convex shapes and a half-space); an unsupported pair
         // would be a programming error, and counts as a collision rather than a silent miss.
-        hit.map_or(true, |h| h.intersecting)
+        query::intersection_test(&po, so, &pose, shape).map_or(true, |h| h.intersecting)
     }
 
     fn touches_part(a: &PartGeom, b: &PartGeom) -> bool {
-        let (pa, sa): (ParryPose, &dyn Shape) = match a {
-            PartGeom::Plate(c, pose) => (*pose, c),
-            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
-        };
-        let (pb, sb): (ParryPose, &dyn Shape) = match b {
-            PartGeom::Plate(c, pose) => (*pose, c),
-            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
-        };
+        let ((pa, sa), (pb, sb)) = (a.trimmed(), b.trimmed());
         query::intersection_test(&pa, sa, &pb, sb).map_or(true, |h| h.intersecting)
     }
 
     fn obstacle_distance(geom: &PartGeom, o: &ObstacleGeom) -> f64 {
-        let (pose, shape): (ParryPose, &dyn Shape) = match geom {
-            PartGeom::Plate(c, pose) => (*pose, c),
-            PartGeom::Link(c, _) => (ParryPose::IDENTITY, c),
-        };
-        let d = match o {
-            ObstacleGeom::Plane(p, h) => query::distance(p, h, &pose, shape),
-            ObstacleGeom::Convex(c) => query::distance(&ParryPose::IDENTITY, c, &pose, shape),
-            ObstacleGeom::Cylinder(p, c) => query::distance(p, c, &pose, shape),
-        };
-        d.map_or(0.0, |d| d.distance)
+        let ((pose, shape), (po, so)) = (geom.full(), o.shape());
+        query::distance(&po, so, &pose, shape).map_or(0.0, |d| d.distance)
     }
 
     fn part_distance(a: &PartGeom, b: &PartGeom) -> f64 {
-        let (pa, sa): (ParryPose, &dyn Shape) = match a {
-            PartGeom::Plate(c, pose) => (*pose, c),
-            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
-        };
-        let (pb, sb): (ParryPose, &dyn Shape) = match b {
-            PartGeom::Plate(c, pose) => (*pose, c),
-            PartGeom::Link(_, short) => (ParryPose::IDENTITY, short),
-        };
+        let ((pa, sa), (pb, sb)) = (a.trimmed(), b.trimmed());
         query::distance(&pa, sa, &pb, sb).map_or(0.0, |d| d.distance)
     }
 

@@ -258,6 +258,17 @@ impl Problem<'_> {
     }
 }
 
+/// The trust region after an accepted step (scaled variables).
+fn grow(radius: f64) -> f64 {
+    (radius * 1.5).min(0.3)
+}
+
+/// The trust region after a rejected step, or `None` once it is too small to matter.
+fn shrink(radius: f64) -> Option<f64> {
+    let r = radius * 0.4;
+    (r >= 1e-5).then_some(r)
+}
+
 /// Dense matrix (row-major `rows x cols`) to CSC; `upper` keeps the upper triangle only.
 fn csc(rows: usize, cols: usize, a: &[f64], upper: bool) -> CscMatrix<f64> {
     let mut colptr = vec![0usize];
@@ -388,14 +399,12 @@ impl ThreeTendonSolver {
                     Some(te) if merit(&pb, &te) < merit(&pb, &e) => {
                         z = trial;
                         e = te;
-                        radius = (radius * 1.5).min(0.3);
+                        radius = grow(radius);
                     }
-                    _ => {
-                        radius *= 0.4;
-                        if radius < 1e-5 {
-                            break;
-                        }
-                    }
+                    _ => match shrink(radius) {
+                        Some(r) => radius = r,
+                        None => break,
+                    },
                 }
             }
             if !pb.feasible(&e) {
@@ -435,14 +444,12 @@ impl ThreeTendonSolver {
                         f = pb.objective(&te, &trial);
                         z = trial;
                         e = te;
-                        radius = (radius * 1.5).min(0.3);
+                        radius = grow(radius);
                     }
-                    _ => {
-                        radius *= 0.4;
-                        if radius < 1e-5 {
-                            break;
-                        }
-                    }
+                    _ => match shrink(radius) {
+                        Some(r) => radius = r,
+                        None => break,
+                    },
                 }
             }
             let err = Problem::reach_error_mm(&e);

@@ -208,8 +208,14 @@ def train(
     evaluator = _Evaluate()
     callbacks += [stats, evaluator]
     t0 = time.time()
+    interrupted = False
     try:
         model.learn(total_timesteps=steps, callback=CallbackList(callbacks), progress_bar=progress)
+    except KeyboardInterrupt:
+        # Ctrl-C (SIGINT) ends the training early but keeps everything learnt so far: the
+        # policy, the statistics, the design and the curves are saved as at the end.
+        interrupted = True
+        print(f"interrupted at {model.num_timesteps} steps: saving the run", file=sys.stderr)
     finally:
         model.logger.close()
     wall = time.time() - t0
@@ -230,7 +236,8 @@ def train(
     result.update({"train_wall_s": wall, "train_steps": int(model.num_timesteps), "design_mean": dist.mean.tolist(),
                    "design_std": dist.std.tolist(), "first_step_eval_success_95": evaluator.first_95,
                    "wall_s_at_eval_success_95": next((r["wall_s"] for r in evaluator.rows if r["success_rate"] >= 0.95), None),
-                   "train_episode_success_last_100": stats.curve[-1]["success_rate"] if stats.curve else None})
+                   "train_episode_success_last_100": stats.curve[-1]["success_rate"] if stats.curve else None,
+                   "interrupted": interrupted})
     (out / "result.json").write_text(json.dumps({k: v for k, v in result.items() if k != "trajectories"}, indent=1))
     return result
 
