@@ -67,6 +67,19 @@ class ThreeTendonChain:
         starts: int = 16,
         seed: int = 1,
     ) -> dict[str, Any]: ...
+    def design_reach(
+        self,
+        goal_mm: list[float],
+        objective: str = "tension",
+        path: int = 0,
+        fixed_stiffness: Optional[list[float]] = None,
+        closest_to: Optional[list[float]] = None,
+        max_tension_n: float = 1000.0,
+        clearance_mm: float = 0.5,
+        tolerance_mm: float = 0.05,
+        starts: int = 8,
+        seed: int = 1,
+    ) -> dict[str, Any]: ...
     def solve(
         self,
         stiffness: npt.NDArray[np.float64],
