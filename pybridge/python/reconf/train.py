@@ -144,7 +144,9 @@ def train(
     if kind.startswith("coopt"):
         dist = DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal"))
         callbacks.append(CoOptimisation(dist, save_path=str(out / "design.json")))
-    callbacks.append(CheckpointCallback(max(checkpoint_every // num_envs, 1), str(out / "checkpoints"), name_prefix="ppo"))
+    # Checkpoints keep the observation statistics beside the policy, so that each can be evaluated.
+    callbacks.append(CheckpointCallback(max(checkpoint_every // num_envs, 1), str(out / "checkpoints"), name_prefix="ppo",
+                                        save_vecnormalize=True))
 
     class _Stats(BaseCallback):
         """Success rate of the finished training episodes, logged per rollout (and reported to
