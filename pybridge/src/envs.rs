@@ -193,6 +193,31 @@ impl BatchCore {
         self.batch.len()
     }
 
+    #[getter]
+    fn observation_names(&self) -> Vec<String> {
+        self.batch.slots()[0].env.observation_names()
+    }
+
+    #[getter]
+    fn term_names(&self) -> Vec<&'static str> {
+        self.term_names.clone()
+    }
+
+    #[getter]
+    fn design_len(&self) -> usize {
+        self.design_len
+    }
+
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.batch.slots()[0].env.max_steps()
+    }
+
+    #[getter]
+    fn nominal_goal_mm(&self) -> Vec<f64> {
+        self.batch.slots()[0].env.nominal_goal_mm().to_vec()
+    }
+
     #[pyo3(signature = (mean, std, goal_gain=None))]
     fn set_design(&mut self, mean: Vec<f64>, std: Vec<f64>, goal_gain: Option<Vec<f64>>) -> PyResult<()> {
         self.batch.set_design(&design_from(mean, std, goal_gain)?).map_err(env_err)

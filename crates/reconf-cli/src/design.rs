@@ -14,7 +14,7 @@ use reconf_origami::geometry::MM;
 use reconf_origami::{DesignOptions, Objective, OrigamiError, ThreeTendonSolver};
 use serde_json::json;
 
-use crate::origami::{StackArgs, lib_error, plot_err, stack_joints};
+use crate::origami::{StackArgs, draw_links, lib_error, plot_err, stack_joints};
 use crate::output::{infeasible, invalid, print};
 
 /// What the design makes smallest once the goal is reached.
@@ -285,25 +285,7 @@ fn plot(
                         .map_err(plot_err)?;
                 }
             }
-            for (m, (bottom, top)) in joints.iter().enumerate() {
-                let tri = |p: &[[f64; 3]; 3]| {
-                    vec![(p[0][ia], p[0][ib]), (p[1][ia], p[1][ib]), (p[2][ia], p[2][ib]), (p[0][ia], p[0][ib])]
-                };
-                chart.draw_series(LineSeries::new(tri(bottom), BLUE.stroke_width(2))).map_err(plot_err)?;
-                chart.draw_series(LineSeries::new(tri(top), BLUE.stroke_width(2))).map_err(plot_err)?;
-                for i in 0..3 {
-                    chart
-                        .draw_series(LineSeries::new([(bottom[i][ia], bottom[i][ib]), (top[i][ia], top[i][ib])], BLACK))
-                        .map_err(plot_err)?;
-                    let (pb, qt) = modules[m].diagonal_ends(i);
-                    chart
-                        .draw_series(LineSeries::new(
-                            [(bottom[pb][ia], bottom[pb][ib]), (top[qt][ia], top[qt][ib])],
-                            GREEN,
-                        ))
-                        .map_err(plot_err)?;
-                }
-            }
+            draw_links(&mut chart, modules, &joints, (ia, ib), GREEN)?;
             chart
                 .draw_series(LineSeries::new(track.iter().map(|p| (p[ia], p[ib])), RED.stroke_width(2)))
                 .map_err(plot_err)?;

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use reconf_origami::central::{CentralTendonSolver, DEFAULT_SOFT_STIFFNESS, FinalShapeTable, SvjStates, THESIS_STEP};
 use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, Part, part_distances};
@@ -952,23 +953,37 @@ where
             .build_cartesian_2d(-span..span, lo..hi)
             .map_err(plot_err)?;
         chart.configure_mesh().draw().map_err(plot_err)?;
-        for (m, (bottom, top)) in joints.iter().enumerate() {
-            let tri = |p: &[[f64; 3]; 3]| {
-                vec![(p[0][ia], p[0][ib]), (p[1][ia], p[1][ib]), (p[2][ia], p[2][ib]), (p[0][ia], p[0][ib])]
-            };
-            chart.draw_series(LineSeries::new(tri(bottom), BLUE.stroke_width(2))).map_err(plot_err)?;
-            chart.draw_series(LineSeries::new(tri(top), BLUE.stroke_width(2))).map_err(plot_err)?;
-            let g = &modules[m];
-            for i in 0..3 {
-                let v = [(bottom[i][ia], bottom[i][ib]), (top[i][ia], top[i][ib])];
-                chart.draw_series(LineSeries::new(v, BLACK)).map_err(plot_err)?;
-                let (pb, qt) = g.diagonal_ends(i);
-                let d = [(bottom[pb][ia], bottom[pb][ib]), (top[qt][ia], top[qt][ib])];
-                chart.draw_series(LineSeries::new(d, RED)).map_err(plot_err)?;
-            }
-        }
+        draw_links(&mut chart, modules, &joints, (ia, ib), RED)?;
         let ee = ee_mm;
         chart.draw_series(std::iter::once(Circle::new((ee[ia], ee[ib]), 4, GREEN.filled()))).map_err(plot_err)?;
+    }
+    Ok(())
+}
+
+/// The plates (blue triangles), verticals (black) and diagonals (`diagonal`) of a stack whose
+/// joints are `joints` (mm), projected on axes `(ia, ib)`.
+pub(crate) fn draw_links<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    modules: &[ModuleGeometry],
+    joints: &[(Triangle, Triangle)],
+    (ia, ib): (usize, usize),
+    diagonal: RGBColor,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (g, (bottom, top)) in modules.iter().zip(joints) {
+        let tri =
+            |p: &Triangle| vec![(p[0][ia], p[0][ib]), (p[1][ia], p[1][ib]), (p[2][ia], p[2][ib]), (p[0][ia], p[0][ib])];
+        chart.draw_series(LineSeries::new(tri(bottom), BLUE.stroke_width(2))).map_err(plot_err)?;
+        chart.draw_series(LineSeries::new(tri(top), BLUE.stroke_width(2))).map_err(plot_err)?;
+        for i in 0..3 {
+            let v = [(bottom[i][ia], bottom[i][ib]), (top[i][ia], top[i][ib])];
+            chart.draw_series(LineSeries::new(v, BLACK)).map_err(plot_err)?;
+            let (pb, qt) = g.diagonal_ends(i);
+            let d = [(bottom[pb][ia], bottom[pb][ib]), (top[qt][ia], top[qt][ib])];
+            chart.draw_series(LineSeries::new(d, diagonal)).map_err(plot_err)?;
+        }
     }
     Ok(())
 }

@@ -5,27 +5,8 @@
 use rayon::prelude::*;
 
 use crate::design::DesignDistribution;
-use crate::env::{Env, StepResult, TaskConfig};
+use crate::env::{Env, Episode, StepResult, TaskConfig};
 use crate::{Result, invalid};
-
-/// The record of an episode that ended at the last step, kept until the next step.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct EpisodeEnd {
-    /// Return.
-    pub ret: f64,
-    /// Length, steps.
-    pub length: usize,
-    /// The last step met the success test.
-    pub success: bool,
-    /// Distance at the end, mm.
-    pub final_distance_mm: f64,
-    /// Raw design sample (score function), N·m/rad.
-    pub design_raw: Vec<f64>,
-    /// Stiffness the episode ran with, N·m/rad.
-    pub stiffness: Vec<f64>,
-    /// Goal, mm.
-    pub goal_mm: [f64; 3],
-}
 
 /// One environment of the batch with its buffers.
 #[derive(Debug)]
@@ -40,8 +21,8 @@ pub struct Slot {
     pub result: StepResult,
     /// The episode ended at the last step (and the environment was reset).
     pub done: bool,
-    /// The finished episode (valid when [`Self::done`]).
-    pub end: EpisodeEnd,
+    /// The finished episode (valid when [`Self::done`]; its buffers are reused).
+    pub end: Episode,
 }
 
 /// See the module docs. Environment `i` is seeded with `seed + i` at [`Batch::reset`]; later
@@ -68,7 +49,7 @@ impl Batch {
                     final_obs: vec![0.0; k],
                     result: StepResult::default(),
                     done: false,
-                    end: EpisodeEnd::default(),
+                    end: Episode::default(),
                 })
             })
             .collect::<Result<Vec<_>>>()?;

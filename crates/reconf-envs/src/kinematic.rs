@@ -143,7 +143,6 @@ pub struct KinematicReach {
     reach: [f64; 3],
     displacement: [f64; 3],
     default_stiffness: Vec<f64>,
-    collided: bool,
 }
 
 impl KinematicReach {
@@ -191,29 +190,8 @@ impl KinematicReach {
             solution: ThreeTendonSolution::empty(),
             displacement: [0.0; 3],
             default_stiffness,
-            collided: false,
             config,
         })
-    }
-
-    /// The settings.
-    pub fn config(&self) -> &KinematicReachConfig {
-        &self.config
-    }
-
-    /// The present solution (shape, tensions, end effector).
-    pub fn solution(&self) -> &ThreeTendonSolution {
-        &self.solution
-    }
-
-    /// Tendon displacements, m.
-    pub fn displacement_m(&self) -> [f64; 3] {
-        self.displacement
-    }
-
-    /// The collider (obstacles, and the first collision of the present shape).
-    pub fn collider(&self) -> &ChainCollider {
-        &self.collider
     }
 
     pub(crate) fn default_stiffness(&self) -> &[f64] {
@@ -265,7 +243,6 @@ impl KinematicReach {
             .solve_into(stiffness, self.displacement, false, Method::Auto, &mut self.solution)
             .map_err(|e| crate::EnvError::Model(e.to_string()))?;
         self.collider.update(self.solution.shapes()).map_err(|e| crate::EnvError::Model(e.to_string()))?;
-        self.collided = false;
         Ok(())
     }
 
@@ -282,7 +259,6 @@ impl KinematicReach {
         self.collider.update(self.solution.shapes()).map_err(|e| e.to_string())?;
         let hit = self.collider.first_collision(c.base_plane, c.self_collision);
         let collision = hit.is_some();
-        self.collided = collision;
         let dist_mm = self.distance_m(goal) / MM;
         let success = !collision && dist_mm < c.success_mm;
         let mut terms = [0.0; MAX_TERMS];

@@ -21,9 +21,9 @@ pub mod env;
 pub mod kinematic;
 pub mod physics;
 
-pub use batch::{Batch, EpisodeEnd};
+pub use batch::Batch;
 pub use design::DesignDistribution;
-pub use env::{Env, StepResult, TaskConfig};
+pub use env::{Env, Episode, StepResult, TaskConfig};
 pub use kinematic::{KinematicReach, KinematicReachConfig};
 pub use physics::{PhysicsReach, PhysicsReachConfig};
 

@@ -195,26 +195,6 @@ impl PhysicsReach {
         })
     }
 
-    /// The settings.
-    pub fn config(&self) -> &PhysicsReachConfig {
-        &self.config
-    }
-
-    /// The simulator (its state: plate poses, tendons, energies, contacts).
-    pub fn sim(&self) -> &Sim {
-        &self.sim
-    }
-
-    /// Desired tendon lengths, m.
-    pub fn desired_lengths_m(&self) -> [f64; 3] {
-        self.desired
-    }
-
-    /// End-effector speed over the last control step, m/s.
-    pub fn speed_m_s(&self) -> f64 {
-        self.speed
-    }
-
     pub(crate) fn default_stiffness(&self) -> &[f64] {
         &self.default_stiffness
     }

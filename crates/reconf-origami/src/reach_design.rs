@@ -157,6 +157,17 @@ struct Evaluation {
     energy: f64,
 }
 
+impl Evaluation {
+    fn max_tension(&self) -> f64 {
+        self.tensions.iter().fold(0.0, |a: f64, t| a.max(*t))
+    }
+}
+
+/// `z + step`, kept in the box.
+fn stepped(z: &[f64], step: &[f64]) -> Vec<f64> {
+    z.iter().zip(step).map(|(a, b)| (a + b).clamp(0.0, 1.0)).collect()
+}
+
 struct Problem<'a> {
     goal: [f64; 3],
     options: &'a DesignOptions,
@@ -237,13 +248,19 @@ impl Problem<'_> {
         c + t
     }
 
+    /// The feasibility phase's merit: squared reach error (mm^2) plus the weighted violations,
+    /// the subproblem's own cost.
+    fn merit(&self, e: &Evaluation) -> f64 {
+        Self::reach_error_mm(e).powi(2) + PENALTY * self.violation(e)
+    }
+
     fn reach_error_mm(e: &Evaluation) -> f64 {
         e.r_mm.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
 
     fn objective(&self, e: &Evaluation, z: &[f64]) -> f64 {
         match &self.options.objective {
-            Objective::Tension => e.tensions.iter().fold(0.0, |a: f64, t| a.max(*t)),
+            Objective::Tension => e.max_tension(),
             Objective::Energy => e.energy,
             Objective::Clearance => -Self::min_clearance(e),
             Objective::ClosestTo(s_ref) => {
@@ -356,7 +373,7 @@ impl ThreeTendonSolver {
             solves: 0,
         };
         let mut iterations = 0;
-        let mut best: Option<(bool, f64, f64, Vec<f64>)> = None; // (feasible, objective, error, z)
+        // Every start's feasible design with its objective value.
         let mut feasible: Vec<(f64, Vec<f64>)> = Vec::new();
         let mut nearest: Option<(f64, [f64; 3], String)> = None;
         let mut rng_starts = options.seed ^ 0xD1CE;
@@ -393,10 +410,9 @@ impl ThreeTendonSolver {
                 }
                 iterations += 1;
                 let Some((step, _)) = self.subproblem(&mut pb, &z, &e, radius, false) else { break };
-                let trial: Vec<f64> = z.iter().zip(&step).map(|(a, b)| (a + b).clamp(0.0, 1.0)).collect();
-                let merit = |p: &Problem, e: &Evaluation| Problem::reach_error_mm(e).powi(2) + PENALTY * p.violation(e);
+                let trial = stepped(&z, &step);
                 match pb.evaluate(self, &trial, Some(&e.sol)) {
-                    Some(te) if merit(&pb, &te) < merit(&pb, &e) => {
+                    Some(te) if pb.merit(&te) < pb.merit(&e) => {
                         z = trial;
                         e = te;
                         radius = grow(radius);
@@ -414,18 +430,16 @@ impl ThreeTendonSolver {
                         "clear of obstacles and within {:.0} N (closest design: smallest clearance {:.2} mm, largest tension {:.1} N)",
                         options.max_tension,
                         Problem::min_clearance(&e) / MM,
-                        e.tensions.iter().fold(0.0f64, |a, t| a.max(*t))
+                        e.max_tension()
                     )
                 } else {
                     String::from(
                         "(the constraints hold there, but no design gets closer: the goal is outside the workspace)",
                     )
                 };
-                if nearest.as_ref().is_none_or(|(d, _, _)| err + 100.0 * pb.violation(&e) < *d) {
-                    nearest = Some((err + 100.0 * pb.violation(&e), e.sol.end_effector, why));
-                }
-                if best.as_ref().is_none_or(|(f, _, er, _)| !*f && err < *er) {
-                    best = Some((false, f64::INFINITY, err, z.clone()));
+                let rank = err + 100.0 * pb.violation(&e);
+                if nearest.as_ref().is_none_or(|(m, _, _)| rank < *m) {
+                    nearest = Some((rank, e.sol.end_effector, why));
                 }
                 continue;
             }
@@ -438,10 +452,15 @@ impl ThreeTendonSolver {
                 if predicted > -1e-9 * (1.0 + f.abs()) {
                     break;
                 }
-                let trial: Vec<f64> = z.iter().zip(&step).map(|(a, b)| (a + b).clamp(0.0, 1.0)).collect();
-                match pb.evaluate(self, &trial, Some(&e.sol)) {
-                    Some(te) if pb.feasible(&te) && pb.objective(&te, &trial) < f => {
-                        f = pb.objective(&te, &trial);
+                let trial = stepped(&z, &step);
+                let accepted = pb
+                    .evaluate(self, &trial, Some(&e.sol))
+                    .filter(|te| pb.feasible(te))
+                    .map(|te| (pb.objective(&te, &trial), te))
+                    .filter(|(ft, _)| *ft < f);
+                match accepted {
+                    Some((ft, te)) => {
+                        f = ft;
                         z = trial;
                         e = te;
                         radius = grow(radius);
@@ -452,13 +471,10 @@ impl ThreeTendonSolver {
                     },
                 }
             }
-            let err = Problem::reach_error_mm(&e);
-            feasible.push((f, z.clone()));
-            if best.as_ref().is_none_or(|(feas, obj, _, _)| !*feas || f < *obj) {
-                best = Some((true, f, err, z.clone()));
-            }
+            feasible.push((f, z));
         }
-        let Some((true, _, _, z)) = best else {
+        feasible.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((_, best)) = feasible.first() else {
             let (_, near, why) =
                 nearest.unwrap_or((f64::NAN, [f64::NAN; 3], String::from("(no start could be solved)")));
             let d = (0..3).map(|i| (near[i] - goal[i]).powi(2)).sum::<f64>().sqrt();
@@ -472,7 +488,6 @@ impl ThreeTendonSolver {
         // With a path: the best design (by objective) that has one.
         let mut planned: Option<(Vec<f64>, Planned)> = None;
         if options.path_waypoints >= 2 {
-            feasible.sort_by(|a, b| a.0.total_cmp(&b.0));
             for (_, zf) in &feasible {
                 let (s_f, d_f) = pb.unpack(zf);
                 if let Some(found) = self.plan_path(&mut pb, &s_f, d_f) {
@@ -481,7 +496,7 @@ impl ThreeTendonSolver {
                 }
             }
         }
-        let z = planned.as_ref().map_or(z, |(zf, _)| zf.clone());
+        let z = planned.as_ref().map_or_else(|| best.clone(), |(zf, _)| zf.clone());
         // The answer, re-solved cold and checked.
         let (stiffness, displacements) = pb.unpack(&z);
         let e = pb.evaluate(self, &z, None).ok_or_else(|| OrigamiError::NotConverged {
@@ -509,7 +524,7 @@ impl ThreeTendonSolver {
         Ok(ReachDesignResult {
             error: Problem::reach_error_mm(&e) * MM,
             min_clearance: Problem::min_clearance(&e),
-            max_tension: e.tensions.iter().fold(0.0, |a: f64, t| a.max(*t)),
+            max_tension: e.max_tension(),
             objective,
             converged,
             iterations,
@@ -811,18 +826,14 @@ impl ThreeTendonSolver {
             k = trees[0][i].parent;
         }
         path.reverse();
-        let mut k = trees[1][i1].parent.or(if i1 == 0 && path.last() != Some(&target) { Some(0) } else { None });
-        if i1 != 0 {
-            path.push(trees[1][i1].d);
-        }
+        // Then tree 1 from the meeting node to its root, the target (the meeting point may
+        // be in both trees).
+        let mut k = Some(i1);
         while let Some(i) = k {
             if path.last() != Some(&trees[1][i].d) {
                 path.push(trees[1][i].d);
             }
             k = trees[1][i].parent;
-        }
-        if path.last() != Some(&target) {
-            path.push(target);
         }
         // Shortcut: drop a waypoint when the straight segment around it is free.
         let free_segment = |this: &mut ThreeTendonSolver, pb: &mut Problem<'_>, a: [f64; 3], b: [f64; 3]| {
