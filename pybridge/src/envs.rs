@@ -82,8 +82,10 @@ type StepTuple<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, bool, Bound<'py, Py
 #[pyclass(module = "reconf._native")]
 #[derive(Debug)]
 pub struct EnvCore {
-    env: Env,
+    pub(crate) env: Env,
     obs: Vec<f64>,
+    /// The last step and its action (what a recorder writes).
+    pub(crate) last: Option<(StepResult, [f64; 3])>,
 }
 
 #[pymethods]
@@ -92,7 +94,7 @@ impl EnvCore {
     fn new(settings_json: &str) -> PyResult<Self> {
         let env = Env::new(config(settings_json)?).map_err(env_err)?;
         let obs = vec![0.0; env.observation_len()];
-        Ok(Self { env, obs })
+        Ok(Self { env, obs, last: None })
     }
 
     #[getter]
@@ -149,6 +151,7 @@ impl EnvCore {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let goal = goal3(goal_mm)?;
         self.env.reset(seed, stiffness.as_deref(), goal, &mut self.obs).map_err(env_err)?;
+        self.last = None;
         Ok(PyArray1::from_slice(py, &self.obs))
     }
 
@@ -157,6 +160,11 @@ impl EnvCore {
         let a = action.as_slice()?.to_vec();
         let r = self.env.step(&a, &mut self.obs).map_err(env_err)?;
         let info = step_info(py, &self.env, &r)?;
+        let mut clipped = [0.0; 3];
+        for (c, v) in clipped.iter_mut().zip(&a) {
+            *c = v.clamp(-1.0, 1.0);
+        }
+        self.last = Some((r.clone(), clipped));
         if r.terminated || r.truncated {
             info.set_item("episode_record", episode_dict(py, &self.env.episode())?)?;
         }

@@ -6,6 +6,7 @@ mod bistable;
 mod envs;
 mod errors;
 mod origami;
+mod record;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -17,5 +18,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     origami::register(m)?;
     // -- register: envs --
     envs::register(m)?;
+    // -- register: record --
+    record::register(m)?;
     Ok(())
 }

@@ -5,7 +5,6 @@
 //! 500 ms watchdog fed, and closes it with every output off. Millimetres and seconds at this
 //! interface; the link speaks SI.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -57,7 +56,7 @@ enum HwCommand {
     Gait(GaitArgs),
     /// Run the bistable tuning procedure (section 3.2.1) from `reconf-cli inverse-el --format json`.
     TuneBistable(TuneArgs),
-    /// Record telemetry to a file (JSON lines).
+    /// Record telemetry to an MCAP file (motors, heaters, status, faults; controller clock).
     Record(RecordArgs),
 }
 
@@ -147,12 +146,16 @@ struct TuneArgs {
 
 #[derive(Debug, Args)]
 struct RecordArgs {
-    /// Output file (JSON lines, one telemetry message per line).
-    #[arg(long, value_name = "FILE")]
+    /// Output file: MCAP with `/hw/motors`, `/hw/heaters`, `/hw/status` and `/log` (fault
+    /// changes, notes); log times are the controller's clock. Ctrl-C ends the recording and
+    /// finishes the file.
+    #[arg(long, value_name = "FILE.mcap")]
     output: PathBuf,
     /// How long to record (s).
     #[arg(allow_hyphen_values = true, long, value_name = "S", default_value_t = 10.0)]
     seconds: f64,
+    #[command(flatten)]
+    record_opts: crate::recording::RecordOpts,
 }
 
 /// A link and, with `--simulate`, the simulated controller behind it. The link is declared
@@ -520,29 +523,59 @@ fn tune(link: &mut Link, t: &TuneArgs, format: Format) -> Result<()> {
 }
 
 fn record(link: &mut Link, r: &RecordArgs, format: Format) -> Result<()> {
-    let file = std::fs::File::create(&r.output).with_context(|| format!("creating {}", r.output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
+    use reconf_record::foxglove::Level;
     let duration = seconds(r.seconds, "--seconds")?;
+    let info = link.info();
+    let mut metadata = std::collections::BTreeMap::new();
+    for (k, v) in info_json(&info).as_object().into_iter().flatten() {
+        metadata.insert(k.clone(), v.as_str().map_or_else(|| v.to_string(), str::to_string));
+    }
+    metadata.insert("source".into(), "reconf-cli hw record".into());
+    crate::recording::catch_interrupt();
+    let mut rec = reconf_record::TelemetryRecorder::create(&r.output, r.record_opts.options(), metadata)
+        .map_err(|e| anyhow::Error::new(e).context(format!("recording to {}", r.output.display())))?;
     let started = Instant::now();
     let mut n = 0u64;
+    let mut result = Ok(());
+    let mut stopped = false;
     while started.elapsed() < duration {
-        link.pump_for(Duration::from_millis(100)).map_err(hw_error)?;
+        if crate::recording::interrupted() {
+            stopped = true;
+            break;
+        }
+        if let Err(e) = link.pump_for(Duration::from_millis(100)) {
+            // Keep what arrived, say why it ended, and still finish the file.
+            let _ = rec.note(Level::Error, &format!("link lost: {e}"));
+            result = Err(hw_error(e));
+            break;
+        }
+        let lost = link.lost_telemetry();
         for t in link.take_telemetry() {
-            serde_json::to_writer(&mut out, &t).context("writing telemetry")?;
-            out.write_all(b"\n").context("writing telemetry")?;
+            rec.record(&t, lost).map_err(crate::recording::record_error)?;
             n += 1;
         }
     }
-    out.flush().context("writing telemetry")?;
-    print_value(
+    if stopped {
+        rec.note(Level::Warning, "stopped by Ctrl-C").map_err(crate::recording::record_error)?;
+    }
+    let summary = rec.finish().map_err(crate::recording::record_error)?;
+    result?;
+    let printed = print_value(
         &json!({
             "file": r.output.display().to_string(),
             "messages": n,
             "lost": link.lost_telemetry(),
-            "seconds": duration.as_secs_f64(),
+            "seconds": (started.elapsed().as_secs_f64() * 10.0).round() / 10.0,
+            "bytes": summary.bytes,
+            "stopped_by_user": stopped,
         }),
         format,
-    )
+    );
+    if stopped {
+        printed?;
+        return Err(output::interrupted_error());
+    }
+    printed
 }
 
 #[cfg(test)]
@@ -616,14 +649,22 @@ mod tests {
             hold_s: 0.5,
         })))
         .unwrap_or_else(|e| panic!("tuning finishes: {e:#}"));
-        let output = dir.join("telemetry.jsonl");
-        run(sim_args(HwCommand::Record(RecordArgs { output: output.clone(), seconds: 0.5 })))
+        let output = dir.join("telemetry.mcap");
+        let record_opts = crate::recording::RecordOpts { compression: crate::recording::CompressionArg::Zstd };
+        run(sim_args(HwCommand::Record(RecordArgs { output: output.clone(), seconds: 0.5, record_opts })))
             .unwrap_or_else(|e| panic!("record: {e:#}"));
-        let text = std::fs::read_to_string(&output).expect("read");
-        let lines: Vec<&str> = text.lines().collect();
-        assert!(lines.len() >= 5, "{} lines", lines.len());
-        let first: Value = serde_json::from_str(lines[0]).expect("JSON line");
-        assert!(first.get("seq").is_some() && first.get("motors").is_some());
+        let info = reconf_record::inspect::info(&output).expect("a valid recording");
+        assert!(info.complete);
+        let count = |topic: &str| info.channels.iter().find(|c| c.topic == topic).map_or(0, |c| c.messages);
+        // 50 ms telemetry for 0.5 s: about 10 reports, each on three topics.
+        assert!(count("/hw/motors") >= 5, "{info:?}");
+        assert_eq!(count("/hw/motors"), count("/hw/heaters"));
+        assert_eq!(count("/hw/motors"), count("/hw/status"));
+        let mut csv = Vec::new();
+        reconf_record::inspect::export_csv(&output, "/hw/status", &mut csv).expect("export");
+        let csv = String::from_utf8(csv).expect("utf-8");
+        let header = csv.lines().next().expect("header");
+        assert!(header.starts_with("log_time_s,t_s,seq,uptime_ms,armed"), "{header}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

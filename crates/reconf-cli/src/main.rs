@@ -5,7 +5,8 @@
 //! everything inside the library crates is SI and radians.
 //!
 //! Exit codes: 0 success, 1 runtime failure (I/O, solver did not converge),
-//! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr).
+//! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr),
+//! 130 stopped by Ctrl-C (what ran is printed, recordings are finished).
 
 mod bistable;
 mod design;
@@ -14,6 +15,7 @@ mod origami;
 mod output;
 mod plot;
 mod progress;
+mod recording;
 mod simulate;
 
 use std::process::ExitCode;
@@ -25,6 +27,8 @@ pub mod exit {
     pub const RUNTIME: u8 = 1;
     pub const INVALID_INPUT: u8 = 2;
     pub const INFEASIBLE: u8 = 3;
+    /// Stopped by Ctrl-C (the results so far are printed and recordings finished).
+    pub const INTERRUPTED: u8 = 130;
 }
 
 #[derive(Debug, Parser)]
@@ -32,7 +36,7 @@ pub mod exit {
     name = "reconf-cli",
     version,
     about = "Design, solve and drive modular reconfigurable robots (origami and tunable bistable modules).",
-    after_help = "Units: angles in degrees (*_deg), lengths in millimetres (*_mm), energies in millijoules (*_mj) at this interface.\nExit codes: 0 ok, 1 runtime failure, 2 invalid input, 3 infeasible target."
+    after_help = "Units: angles in degrees (*_deg), lengths in millimetres (*_mm), energies in millijoules (*_mj) at this interface.\nExit codes: 0 ok, 1 runtime failure, 2 invalid input, 3 infeasible target, 130 stopped by Ctrl-C (recordings finished)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -65,6 +69,9 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Origami stack: stiffnesses and a tendon path reaching a goal clear of obstacles (design by optimisation).
     DesignReach(design::DesignArgs),
+    // -- command variants: recordings --
+    /// Recordings (MCAP): info, export a topic as CSV, recover a truncated file.
+    Mcap(recording::McapArgs),
     // -- command variants: hardware link --
     /// Talk to the robot's controller over a serial port.
     Hw(hw::HwArgs),
@@ -86,6 +93,8 @@ fn main() -> ExitCode {
         Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
         Command::Simulate(args) => simulate::simulate(args),
         Command::DesignReach(args) => design::design_reach(args),
+        // -- dispatch: recordings --
+        Command::Mcap(args) => recording::run(args),
         // -- dispatch: hardware --
         Command::Hw(args) => hw::run(args),
     };

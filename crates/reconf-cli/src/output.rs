@@ -43,6 +43,15 @@ pub fn infeasible(message: impl Into<String>) -> anyhow::Error {
     Coded { code: exit::INFEASIBLE, message: message.into() }.into()
 }
 
+/// Stopped by Ctrl-C: exit code 130.
+pub fn interrupted_error() -> anyhow::Error {
+    Coded {
+        code: exit::INTERRUPTED,
+        message: "stopped by Ctrl-C (the output and any recording cover the run so far)".into(),
+    }
+    .into()
+}
+
 /// Writes `text` to stdout; a closed pipe (e.g. `| head`) ends quietly.
 pub fn print(text: &str) -> anyhow::Result<()> {
     let mut out = io::stdout().lock();

@@ -14,8 +14,12 @@ use reconf_sim::config::{PHYSICS_DT_S, STEPS_PER_CONTROL};
 use reconf_sim::{Payload, Routing, Sim, SimConfig, SimError, SimState};
 use serde_json::{Value, json};
 
+use reconf_record::foxglove::Level;
+use reconf_record::{RunInfo, RunRecorder};
+
 use crate::origami::{StackArgs, TendonKind, module_json};
 use crate::output::{Format, invalid, print};
+use crate::recording::{catch_interrupt, interrupted, record_error};
 
 /// Gravity switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -89,6 +93,13 @@ pub struct SimulateArgs {
     /// Plot the end-effector track (x-z, x-y) and the tensions against time (.svg or .png).
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
+    /// Record the run (every control step: plate frames, a 3D scene, tendons, diagonals and
+    /// SVJ angles, energies, contacts, notes) to an MCAP file for Foxglove. Log times are the
+    /// simulation clock from 0. Ctrl-C stops the run and finishes the file.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    #[command(flatten)]
+    pub record_opts: crate::recording::RecordOpts,
 }
 
 /// One printed row (one control step).
@@ -207,6 +218,67 @@ fn check_command(d_mm: &[f64; 3], limit_m: &[f64; 3]) -> Result<()> {
     Ok(())
 }
 
+/// Opens the recording: run metadata, the stack file (or the stack the flags built, as a
+/// stack file), and a note with the settings.
+fn start_recording(
+    path: &Path,
+    args: &SimulateArgs,
+    modules: &[ModuleGeometry],
+    stiffness: &[f64],
+    central: bool,
+) -> Result<RunRecorder> {
+    catch_interrupt();
+    let stack_file = match &args.stack.stack {
+        Some(p) => {
+            let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+            let name = p.file_name().map_or("stack.toml".into(), |n| n.to_string_lossy().into_owned());
+            (name, bytes)
+        }
+        None => {
+            let preset = format!("{:?}", args.stack.preset).to_lowercase();
+            let mut text =
+                format!("# The stack that reconf-cli simulate built from its flags.\npreset = \"{preset}\"\n");
+            for g in modules {
+                let c = format!("{:?}", g.chirality()).to_uppercase();
+                text.push_str(&format!(
+                    "\n[[modules]]\nchirality = \"{c}\"\nk_tube_nm_per_rad = {}\n",
+                    g.tube_stiffness()
+                ));
+            }
+            ("stack.toml".to_string(), text.into_bytes())
+        }
+    };
+    let mut metadata = std::collections::BTreeMap::new();
+    let list = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
+    metadata.insert("stiffness_nm_per_rad".into(), list(stiffness));
+    metadata.insert("gravity".into(), format!("{:?}", args.gravity).to_lowercase());
+    metadata.insert("payload".into(), args.payload.to_string());
+    metadata.insert("ground".into(), args.ground.to_string());
+    metadata.insert("friction".into(), args.friction.to_string());
+    metadata.insert("max_tension_n".into(), args.max_tension_n.to_string());
+    metadata.insert("physics_dt_s".into(), PHYSICS_DT_S.to_string());
+    metadata.insert("control_dt_s".into(), (PHYSICS_DT_S * STEPS_PER_CONTROL as f64).to_string());
+    metadata.insert("recorded_every".into(), "control step".into());
+    let info = RunInfo { source: "reconf-cli simulate".into(), metadata, stack_file: Some(stack_file) };
+    let mut r = RunRecorder::create(path, args.record_opts.options(), modules, central, false, &info)
+        .map_err(|e| anyhow::Error::new(e).context(format!("recording to {}", path.display())))?;
+    let commands = if let Some(p) = &args.script {
+        format!("script {}", p.display())
+    } else if let Some(seed) = args.random_seed {
+        format!("random commands, seed {seed}")
+    } else {
+        format!("hold {:?} mm", args.tendon_mm)
+    };
+    let note = format!(
+        "{} modules, {} tendons, {commands}, {} control steps",
+        modules.len(),
+        if central { "central" } else { "three" },
+        args.steps
+    );
+    r.log(0.0, Level::Info, "simulate", &note).map_err(record_error)?;
+    Ok(r)
+}
+
 /// `simulate`.
 pub fn simulate(mut args: SimulateArgs) -> Result<()> {
     if let Some(p) = &args.plot {
@@ -287,8 +359,16 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
         Some(d)
     };
     let mut rng = args.random_seed.map(|s| Rng(s.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1));
+    let mut recorder = match &args.record {
+        Some(path) => Some(start_recording(path, &args, &modules, &stiffness, central)?),
+        None => None,
+    };
+    if let Some(r) = recorder.as_mut() {
+        r.record_sim(&sim).map_err(record_error)?;
+    }
     let mut rows: Vec<Row> = Vec::with_capacity(args.steps + 1);
     rows.push(Row::of(&sim));
+    let mut stopped_by_user = false;
     let mut command = [0.0; 3];
     let mut settled = false;
     let control_dt = PHYSICS_DT_S * STEPS_PER_CONTROL as f64;
@@ -309,18 +389,50 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
             }
         }
         sim.set_command(command).map_err(sim_error)?;
-        sim.control_step().map_err(sim_error)?;
+        if let Err(e) = sim.control_step() {
+            // The recording keeps the run up to the failure, and says what failed.
+            if let Some(mut r) = recorder.take() {
+                let _ = r.log(sim.state().time_s, Level::Error, "simulate", &e.to_string());
+                let _ = r.finish();
+            }
+            return Err(sim_error(e));
+        }
         rows.push(Row::of(&sim));
+        if let Some(r) = recorder.as_mut() {
+            r.record_sim(&sim).map_err(record_error)?;
+            if interrupted() {
+                stopped_by_user = true;
+                r.log(sim.state().time_s, Level::Warning, "simulate", "stopped by Ctrl-C").map_err(record_error)?;
+                break;
+            }
+        }
         if args.settle
             && let Some(d) = hold
             && command.iter().zip(d).all(|(c, g)| (c - g * MM).abs() < 1e-12)
         {
             settled = sim.settle(args.steps - step - 1).map_err(sim_error)?;
             rows.push(Row::of(&sim));
+            if let Some(r) = recorder.as_mut() {
+                r.record_sim(&sim).map_err(record_error)?;
+                let note = if settled { "settled" } else { "did not settle within the step budget" };
+                r.log(sim.state().time_s, Level::Info, "simulate", note).map_err(record_error)?;
+            }
             break;
         }
     }
     let state = sim.state();
+    if let Some(mut r) = recorder.take() {
+        let note = format!(
+            "finished at t = {:.1} s, end effector ({:.3}, {:.3}, {:.3}) mm",
+            state.time_s,
+            state.end_effector_m[0] / MM,
+            state.end_effector_m[1] / MM,
+            state.end_effector_m[2] / MM
+        );
+        r.log(state.time_s, Level::Info, "simulate", &note).map_err(record_error)?;
+        let summary = r.finish().map_err(record_error)?;
+        eprintln!("recorded {} messages to {} ({} bytes)", summary.messages, summary.path.display(), summary.bytes);
+    }
     if let Some(p) = &args.plot {
         plot(p, &rows, &modules, state)?;
     }
@@ -392,7 +504,11 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
             )?;
         }
     }
-    print(&out)
+    print(&out)?;
+    if stopped_by_user {
+        return Err(crate::output::interrupted_error());
+    }
+    Ok(())
 }
 
 /// Top: the end-effector track (front and top views) and the tensions against time; bottom:

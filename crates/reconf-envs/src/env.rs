@@ -6,6 +6,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
 
+use reconf_origami::collision::Obstacle;
+use reconf_origami::{ModuleGeometry, ModuleShape};
+use reconf_sim::Payload;
+
 use crate::design::DesignDistribution;
 use crate::kinematic::{KinematicReach, KinematicReachConfig};
 use crate::physics::{PhysicsReach, PhysicsReachConfig};
@@ -69,6 +73,41 @@ pub struct StepResult {
     /// What collided, when something did (part and obstacle, base plane or other part).
     pub contact: Option<String>,
 }
+
+/// What an environment looks like now, for drawing and recording (SI, base frame).
+#[derive(Debug, Clone, Copy)]
+pub struct EnvView<'a> {
+    /// The stack.
+    pub modules: &'a [ModuleGeometry],
+    /// The module shapes now (the solver's equilibrium, or the simulator's plates).
+    pub shapes: &'a [ModuleShape],
+    /// The obstacles.
+    pub obstacles: &'a [Obstacle],
+    /// Whether the base plane is solid (the kinematic task's collision test).
+    pub base_plane: bool,
+    /// The payload on the top plate, if any.
+    pub payload: Option<Payload>,
+    /// The episode's goal, m.
+    pub goal_m: [f64; 3],
+    /// The end effector, m.
+    pub end_effector_m: [f64; 3],
+    /// Tendon displacements (pull from the rest length), m: achieved (kinematic) or desired
+    /// (physics).
+    pub tendon_m: [f64; 3],
+    /// Tendon tensions, N.
+    pub tensions_n: [f64; 3],
+    /// Stored elastic energy, J.
+    pub energy_j: f64,
+    /// Time in the episode, s (physics: the simulation clock; kinematic: control steps times
+    /// [`KINEMATIC_STEP_S`]).
+    pub time_s: f64,
+    /// Control steps taken in the episode.
+    pub step: usize,
+}
+
+/// The nominal duration of a kinematic-task step, s. The kinematic model has no clock; its
+/// recordings space the steps by the physics task's control period.
+pub const KINEMATIC_STEP_S: f64 = 0.1;
 
 /// The record of a finished episode.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -163,6 +202,22 @@ impl Env {
     /// The present goal, mm.
     pub fn goal_mm(&self) -> [f64; 3] {
         self.goal_m.map(|x| x * 1e3)
+    }
+
+    /// The success radius about the goal, m.
+    pub fn success_radius_m(&self) -> f64 {
+        task!(&self.task, t => t.success_radius_m())
+    }
+
+    /// What the environment looks like now (for drawing and recording).
+    pub fn view(&self) -> EnvView<'_> {
+        let mut v = task!(&self.task, t => t.view());
+        v.goal_m = self.goal_m;
+        v.step = self.step;
+        if matches!(self.task, Task::Kinematic(_)) {
+            v.time_s = self.step as f64 * KINEMATIC_STEP_S;
+        }
+        v
     }
 
     /// The stiffness the present episode runs with, N·m/rad.

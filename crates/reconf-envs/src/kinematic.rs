@@ -275,6 +275,27 @@ impl KinematicReach {
         })
     }
 
+    pub(crate) fn success_radius_m(&self) -> f64 {
+        self.config.success_mm * MM
+    }
+
+    pub(crate) fn view(&self) -> crate::EnvView<'_> {
+        crate::EnvView {
+            modules: self.solver.modules(),
+            shapes: self.solution.shapes(),
+            obstacles: self.collider.obstacles(),
+            base_plane: self.config.base_plane,
+            payload: None,
+            goal_m: [0.0; 3],
+            end_effector_m: self.solution.end_effector,
+            tendon_m: self.displacement,
+            tensions_n: self.solution.tensions,
+            energy_j: self.solution.energy,
+            time_s: 0.0,
+            step: 0,
+        }
+    }
+
     pub(crate) fn observe(&self, stiffness: &[f64], goal: [f64; 3], obs: &mut [f64]) {
         let n = self.config.modules;
         obs[..3].copy_from_slice(&self.displacement.map(|v| v / MM));

@@ -23,7 +23,7 @@ pub mod physics;
 
 pub use batch::Batch;
 pub use design::DesignDistribution;
-pub use env::{Env, Episode, StepResult, TaskConfig};
+pub use env::{Env, EnvView, Episode, KINEMATIC_STEP_S, StepResult, TaskConfig};
 pub use kinematic::{KinematicReach, KinematicReachConfig};
 pub use physics::{PhysicsReach, PhysicsReachConfig};
 

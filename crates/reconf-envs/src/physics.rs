@@ -287,6 +287,29 @@ impl PhysicsReach {
         Ok(TaskStep { terms, terminated: success, success, collision: false, distance_mm: d / MM, contact: None })
     }
 
+    pub(crate) fn success_radius_m(&self) -> f64 {
+        self.success_m
+    }
+
+    pub(crate) fn view(&self) -> crate::EnvView<'_> {
+        let state = self.sim.state();
+        let config = self.sim.config();
+        crate::EnvView {
+            modules: &config.modules,
+            shapes: &state.shapes,
+            obstacles: &config.obstacles,
+            base_plane: config.ground,
+            payload: config.payload,
+            goal_m: [0.0; 3],
+            end_effector_m: self.ee(),
+            tendon_m: [0, 1, 2].map(|i| self.rest[i] - self.desired[i]),
+            tensions_n: state.tensions_n,
+            energy_j: state.energy_j,
+            time_s: state.time_s,
+            step: 0,
+        }
+    }
+
     pub(crate) fn observe(&self, stiffness: &[f64], goal: [f64; 3], obs: &mut [f64]) {
         let n = self.config.modules;
         let ee = self.ee();

@@ -245,18 +245,34 @@ def train(
 
 
 def _evaluate_policy(env_id: str, env_kwargs: dict[str, Any], model: Any, stats: Any, design: Any, fixed: Any,
-                     episodes: int, seed: int, deterministic: bool = True, sample_design: bool = False) -> dict[str, Any]:
+                     episodes: int, seed: int, deterministic: bool = True, sample_design: bool = False,
+                     record: str | None = None) -> dict[str, Any]:
     """Episodes on a fresh single environment with the design's mean (a goal-conditioned
     design at each goal; ``fixed`` when the design is fixed), or a design drawn from the
     distribution when ``sample_design``, and the policy (its mean action when
-    ``deterministic``, else sampled)."""
+    ``deterministic``, else sampled); every episode to the MCAP file ``record`` if given."""
     import gymnasium as gym
 
-    env = gym.make(env_id, **env_kwargs).unwrapped
-    nominal, radius = env.nominal_goal_mm, env.goal_radius_mm
+    base = gym.make(env_id, **env_kwargs).unwrapped
+    env: Any = base
+    if record:
+        from reconf.envs.record import RecordMcap
+
+        env = RecordMcap(base, record, metadata={"env_id": env_id, "episodes": str(episodes), "seed": str(seed)})
+    try:
+        return _episodes(env, base, model, stats, design, fixed, episodes, seed, deterministic, sample_design)
+    finally:
+        if record:
+            env.close()
+
+
+def _episodes(env: Any, base: Any, model: Any, stats: Any, design: Any, fixed: Any, episodes: int, seed: int,
+              deterministic: bool, sample_design: bool) -> dict[str, Any]:
+    nominal, radius = base.nominal_goal_mm, base.goal_radius_mm
     successes, finals, trajectories = [], [], []
     for k in range(episodes):
-        obs, info = env.reset(seed=seed + k)
+        # The goal this seed draws (on the bare environment: not an episode of the recording).
+        obs, info = base.reset(seed=seed + k)
         goal = info["goal_mm"]
         if design is not None:
             lo, hi = design.bounds
@@ -273,7 +289,7 @@ def _evaluate_policy(env_id: str, env_kwargs: dict[str, Any], model: Any, stats:
             a, _ = model.predict(stats.normalize_obs(obs[None, :]), deterministic=deterministic)
             obs, r, term, trunc, info = env.step(a[0])
             traj.append({"step": len(traj) + 1, "reward": r, "distance_mm": info["distance_mm"],
-                         **{name: float(v) for name, v in zip(env.observation_names, obs)}})
+                         **{name: float(v) for name, v in zip(base.observation_names, obs)}})
             if term or trunc:
                 break
         successes.append(bool(info["is_success"]))
@@ -290,10 +306,10 @@ def _evaluate_policy(env_id: str, env_kwargs: dict[str, Any], model: Any, stats:
 
 
 def evaluate(run: str | os.PathLike[str], episodes: int = 20, seed: int = 12345, deterministic: bool = True,
-             sample_design: bool = False) -> dict[str, Any]:
+             sample_design: bool = False, record: str | None = None) -> dict[str, Any]:
     """Replays a saved run on single environments with the learned design's mean (or, for a
     goal-conditioned design, its mean at each goal) and returns success rate, final errors and
-    the trajectories."""
+    the trajectories; ``record``: also write every episode to this MCAP file."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -308,7 +324,7 @@ def evaluate(run: str | os.PathLike[str], episodes: int = 20, seed: int = 12345,
     stats.training = False
     model = PPO.load(run / "model.zip", device="cpu")
     return _evaluate_policy(settings["env_id"], settings["env_kwargs"], model, stats, design, None, episodes, seed,
-                            deterministic, sample_design)
+                            deterministic, sample_design, record)
 
 
 def _plot(result: dict[str, Any], path: str) -> None:
@@ -454,8 +470,11 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("--plot", default=None, help="FILE.svg or FILE.png: tracks and distances")
     p.add_argument("--csv", default=None, help="FILE.csv: every step of every episode")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--record", default=None, metavar="FILE.mcap",
+                   help="record every episode (3D scene, tendons, actions, rewards) to an MCAP file for Foxglove")
     a = p.parse_args(argv)
-    r = evaluate(a.run, a.episodes, a.seed, deterministic=not a.stochastic, sample_design=a.sample_design)
+    r = evaluate(a.run, a.episodes, a.seed, deterministic=not a.stochastic, sample_design=a.sample_design,
+                 record=a.record)
     summary = {k: v for k, v in r.items() if k != "trajectories"}
     if a.plot:
         _plot(r, a.plot)

@@ -3,6 +3,7 @@
 * ``reconf/OrigamiReachKinematic-v0`` (:class:`OrigamiReachKinematicEnv`, section 4.2.2);
 * ``reconf/OrigamiReachPhysics-v0`` (:class:`OrigamiReachPhysicsEnv`, section 4.3).
 
+:class:`RecordMcap` records an environment to an MCAP file (a 3D scene in Foxglove).
 ``gymnasium.make_vec(id, num_envs=N)`` returns :class:`ReconfVectorEnv`, stepped in Rust over
 all cores; ``reconf.envs.sb3.make_sb3_vec_env(id, N)`` the Stable-Baselines3 face of the same
 core (needs the ``train`` extra).
@@ -13,9 +14,11 @@ from __future__ import annotations
 import gymnasium as gym
 
 from reconf.envs.reach import OrigamiReachKinematicEnv, OrigamiReachPhysicsEnv
+from reconf.envs.record import RecordMcap
 from reconf.envs.vector import ReconfVectorEnv
 
-__all__ = ["KINEMATIC_ID", "PHYSICS_ID", "OrigamiReachKinematicEnv", "OrigamiReachPhysicsEnv", "ReconfVectorEnv"]
+__all__ = ["KINEMATIC_ID", "PHYSICS_ID", "OrigamiReachKinematicEnv", "OrigamiReachPhysicsEnv", "RecordMcap",
+           "ReconfVectorEnv"]
 
 KINEMATIC_ID = "reconf/OrigamiReachKinematic-v0"
 PHYSICS_ID = "reconf/OrigamiReachPhysics-v0"
