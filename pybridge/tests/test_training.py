@@ -51,9 +51,19 @@ def test_ppo_with_coopt_trains_saves_and_evaluates(tmp_path):
     assert len(design["mean"]) == 6 and all(0.4 <= m <= 2.5 for m in design["mean"])
     rows = (out / "progress.csv").read_text().splitlines()
     assert "design/std_mean" in rows[0] and len(rows) >= 3
-    assert eval_main([str(out), "--episodes", "2", "--csv", str(out / "eval.csv"), "--plot", str(out / "eval.svg")]) == 0
+    assert eval_main([str(out), "--episodes", "2", "--csv", str(out / "eval.csv"), "--plot", str(out / "eval.svg"),
+                      "--record", str(out / "eval.mcap")]) == 0
     assert (out / "eval.svg").read_text().lstrip().startswith("<?xml")
-    assert len((out / "eval.csv").read_text().splitlines()) > 2
+    csv_rows = (out / "eval.csv").read_text().splitlines()
+    assert len(csv_rows) > 2
+    from mcap.reader import make_reader
+
+    with open(out / "eval.mcap", "rb") as f:
+        reader = make_reader(f)
+        steps = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=["/env/step"])]
+        episodes = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=["/env/episode"])]
+    # Both evaluated episodes and every step of them (the CSV has one row per step).
+    assert [e["episode"] for e in episodes] == [1, 2] and len(steps) == len(csv_rows) - 1
 
 
 def test_fixed_design_kinematic_run(tmp_path):

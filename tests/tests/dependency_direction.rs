@@ -53,6 +53,17 @@ fn the_environments_reach_no_front_end() {
 }
 
 #[test]
+fn the_recorder_reaches_no_front_end() {
+    let tree = normal_deps("reconf-record");
+    for forbidden in ["clap", "pyo3", "serialport", "indicatif", "plotters", "reconf-cli", "reconf-hw"] {
+        assert!(
+            !tree.lines().any(|l| l.split_whitespace().next() == Some(forbidden)),
+            "reconf-record depends on {forbidden}:\n{tree}"
+        );
+    }
+}
+
+#[test]
 fn no_std_crates_reach_no_host_only_crates() {
     for crate_name in ["reconf-protocol", "reconf-control"] {
         let tree = normal_deps(crate_name);

@@ -83,9 +83,10 @@ impl Quaternion {
     /// No rotation.
     pub const IDENTITY: Quaternion = Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 };
 
-    /// From a rotation matrix (re-orthonormalised by nalgebra).
+    /// From a proper rotation matrix (closed form; the models' rotations are orthonormal to
+    /// rounding).
     pub fn of(r: &nalgebra::Matrix3<f64>) -> Self {
-        let rot = nalgebra::Rotation3::from_matrix(r);
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
         let q = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
         Self { x: q.i, y: q.j, z: q.k, w: q.w }
     }

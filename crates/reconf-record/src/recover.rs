@@ -162,10 +162,8 @@ fn one(
                 },
             );
         }
-        Record::Message { header, data } => {
-            if report.channels.contains_key(&header.channel_id) {
-                visit(report, Item::Message(&header, &data))?;
-            }
+        Record::Message { header, data } if report.channels.contains_key(&header.channel_id) => {
+            visit(report, Item::Message(&header, &data))?;
         }
         Record::Metadata(m) => visit(report, Item::Metadata(&m))?,
         Record::Attachment { header, data, .. } => {

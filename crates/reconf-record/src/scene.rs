@@ -65,6 +65,13 @@ fn p3(v: &NVector<f64>) -> Point3 {
     Vector3 { x: v.x, y: v.y, z: v.z }
 }
 
+/// A drawn point, to 0.1 um: far below what a viewer shows, and a third of the digits (the
+/// measured values keep full precision on their own topics and in `/tf`).
+fn drawn(v: &NVector<f64>) -> Point3 {
+    let r = |x: f64| (x * 1e7).round() * 1e-7;
+    Vector3 { x: r(v.x), y: r(v.y), z: r(v.z) }
+}
+
 fn line(kind: u8, color: Color, thickness: f64) -> LinePrimitive {
     LinePrimitive {
         kind,
@@ -234,16 +241,16 @@ impl StackScene {
             let bottom = |i: usize| joint.transform_point(&g.bottom_joints()[i]);
             let top = |i: usize| joint.transform_point(&s.top_joints[i]);
             for i in 0..3 {
-                links.lines[0].points.extend([p3(&bottom(i)), p3(&top(i))]);
+                links.lines[0].points.extend([drawn(&bottom(i)), drawn(&top(i))]);
                 let (p, q) = g.diagonal_ends(i);
-                links.lines[1].points.extend([p3(&bottom(p)), p3(&top(q))]);
+                links.lines[1].points.extend([drawn(&bottom(p)), drawn(&top(q))]);
                 if !self.central {
-                    tendons.lines[i].points.extend([p3(&bottom(p)), p3(&top(q))]);
+                    tendons.lines[i].points.extend([drawn(&bottom(p)), drawn(&top(q))]);
                 }
             }
             if self.central {
                 let c = |f: &dyn Fn(usize) -> NVector<f64>| (f(0) + f(1) + f(2)) / 3.0;
-                tendons.lines[0].points.extend([p3(&c(&bottom)), p3(&c(&top))]);
+                tendons.lines[0].points.extend([drawn(&c(&bottom)), drawn(&c(&top))]);
             }
             acc = acc.compose(&g.outer_pose(s));
             self.transforms.push((k, acc));

@@ -67,7 +67,7 @@ pub struct RecorderOptions {
 
 impl Default for RecorderOptions {
     fn default() -> Self {
-        Self { compression: Compression::Zstd, flush_period: Duration::from_millis(500), chunk_bytes: 4 << 20 }
+        Self { compression: Compression::Zstd, flush_period: Duration::from_millis(500), chunk_bytes: 1 << 20 }
     }
 }
 
@@ -102,8 +102,10 @@ impl Inner {
         self.writer.as_mut().ok_or(RecordError::Finished)
     }
 
-    fn flush(&mut self) -> Result<()> {
-        if self.pending == 0 || self.writer.is_none() {
+    /// Closes the chunk and hands the file over; `force` also when no message is pending
+    /// (the header, schemas and metadata written so far).
+    fn flush(&mut self, force: bool) -> Result<()> {
+        if (self.pending == 0 && !force) || self.writer.is_none() {
             self.last_flush = Instant::now();
             return Ok(());
         }
@@ -184,6 +186,9 @@ impl Recorder {
         let file = File::create(&path).map_err(|e| RecordError::Io(format!("creating {}: {e}", path.display())))?;
         let writer = mcap::WriteOptions::new()
             .compression(options.compression.mcap())
+            // zstd level 1 and LZ4's fastest: a recording must not slow the run down; the
+            // data (repeated field names, slowly changing numbers) compresses well anyway.
+            .compression_level(1)
             .chunk_size(Some(options.chunk_bytes))
             .library(format!("reconf {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(1 << 16, file))
@@ -287,7 +292,7 @@ impl Recorder {
         inner.pending += 1;
         self.messages += 1;
         if inner.last_flush.elapsed() >= self.options.flush_period {
-            inner.flush()?;
+            inner.flush(false)?;
         }
         Ok(())
     }
@@ -315,7 +320,7 @@ impl Recorder {
 
     /// Closes the current chunk and hands it to the operating system now.
     pub fn flush(&mut self) -> Result<()> {
-        lock(&self.shared).flush()
+        lock(&self.shared).flush(true)
     }
 
     /// Writes the summary and the index and closes the file.
@@ -370,7 +375,7 @@ fn flush_loop(shared: &Shared, period: Duration) {
         let mut inner = lock(shared);
         // Flush once the oldest unflushed message could be `period` old.
         if inner.pending > 0 && inner.last_flush.elapsed() + tick >= period {
-            let _ = inner.flush();
+            let _ = inner.flush(false);
         }
     }
 }
