@@ -4,19 +4,22 @@
 //!
 //! Safety rules enforced here:
 //! * outputs are off at start-up and stay off until [`Command::Arm`];
-//! * any fault (host silence, motor stall, thermal runaway) turns every output off, stops any
-//!   sequence, disarms and is latched until the host re-arms;
+//! * any fault (host silence, a motor's stall, runaway, limits or dead encoder, thermal
+//!   runaway) turns every output off, stops any sequence, disarms and is latched until the
+//!   host re-arms; a heater channel configured past its limits latches a fault that arming
+//!   cannot clear;
+//! * absolute moves need a known zero ([`Command::ZeroHere`]) since the last reset;
 //! * while disarmed or faulted the returned outputs are zero whatever the channels hold.
 
 use reconf_protocol::{
-    Board, Command, CommandError, DeviceInfo, Fault, HeaterMode, N_HEATERS, N_MOTORS, PROTOCOL_VERSION, Reply,
-    ReplyData, Request, Status, Telemetry,
+    Board, Command, CommandError, DeviceInfo, Fault, HeaterMode, N_HEATERS, N_MOTORS, PROTOCOL_VERSION, PlantFault,
+    Reply, ReplyData, Request, Status, Telemetry,
 };
 
 use crate::Instant;
 use crate::heater::{HeaterChannel, HeaterConfig, HeaterError};
-use crate::motor::{MotorChannel, MotorConfig, MotorFault};
-use crate::sequencer::{Sequencer, TuningConfig};
+use crate::motor::{MotorChannel, MotorConfig, MotorError, MotorFault};
+use crate::sequencer::{SequenceError, Sequencer, TuningConfig};
 use crate::watchdog::{HOST_SILENCE_TIMEOUT_MS, HostWatchdog};
 
 /// Everything configurable.
@@ -97,11 +100,28 @@ pub struct Controller {
     rx_bad_frames: u32,
     shutdown_requested: bool,
     silence_before_ms: u32,
+    rx_dropped_bytes: u32,
+    loop_overruns: u32,
+    /// A heater channel whose configuration fails [`HeaterConfig::validate`].
+    config_fault: Option<Fault>,
+    /// A fault injection for the simulated plant, until the board layer takes it.
+    plant_fault: Option<PlantFault>,
 }
 
 impl Controller {
-    /// A disarmed controller with every output off.
+    /// A disarmed controller with every output off. A heater channel whose configuration
+    /// fails [`HeaterConfig::validate`] latches [`Fault::HeaterConfig`] for good.
     pub fn new(config: ControllerConfig) -> Self {
+        let config_fault = (0..N_HEATERS)
+            .find(|&i| config.heaters[i].validate().is_err())
+            .map(|i| Fault::HeaterConfig { channel: i as u8 });
+        let mut c = Self::unchecked(config);
+        c.config_fault = config_fault;
+        c.fault = config_fault;
+        c
+    }
+
+    fn unchecked(config: ControllerConfig) -> Self {
         Self {
             config,
             motors: config.motors.map(MotorChannel::new),
@@ -117,6 +137,10 @@ impl Controller {
             rx_bad_frames: 0,
             shutdown_requested: false,
             silence_before_ms: 0,
+            rx_dropped_bytes: 0,
+            loop_overruns: 0,
+            config_fault: None,
+            plant_fault: None,
         }
     }
 
@@ -154,6 +178,28 @@ impl Controller {
     /// restarted from its hardware watchdog: the host must see it and re-arm.
     pub fn latch_fault(&mut self, fault: Fault, now: Instant) {
         self.trip(fault, now);
+    }
+
+    /// The board layer dropped `bytes` received bytes (its queue was full).
+    pub fn note_rx_dropped(&mut self, bytes: u32) {
+        self.rx_dropped_bytes = self.rx_dropped_bytes.wrapping_add(bytes);
+    }
+
+    /// A control period finished after the next one was due.
+    pub fn note_loop_overrun(&mut self) {
+        self.loop_overruns = self.loop_overruns.wrapping_add(1);
+    }
+
+    /// After any reset but a power-on: every heater starts in cool-down (a reset may have
+    /// come in the middle of a softening phase, whose heat is still in the joint).
+    pub fn start_cooling_after_reset(&mut self, now: Instant) {
+        self.heaters.iter_mut().for_each(|h| h.start_cooling(now));
+    }
+
+    /// The fault injection the host asked for, once (the emulator's board layer applies it
+    /// to its simulated plant).
+    pub fn take_plant_fault(&mut self) -> Option<PlantFault> {
+        self.plant_fault.take()
     }
 
     /// Counts a frame the decoder dropped (it does not feed the watchdog).
@@ -210,8 +256,35 @@ impl Controller {
                 host_silence_ms: self.silence_before_ms,
             })),
             Command::Arm => {
+                if let Some(f) = self.config_fault {
+                    return Err(CommandError::Faulted(f));
+                }
                 self.fault = None;
                 self.armed = true;
+                Ok(ReplyData::Done)
+            }
+            Command::ZeroHere { channel } => {
+                if self.sequencer.is_running() {
+                    return Err(CommandError::Busy);
+                }
+                let m = self.motors.get_mut(usize::from(channel)).ok_or(CommandError::BadChannel)?;
+                m.zero_here();
+                Ok(ReplyData::Done)
+            }
+            Command::InjectFault(fault) => {
+                if self.config.board != Board::Emulated {
+                    return Err(CommandError::NotSupported);
+                }
+                let ok = match fault {
+                    PlantFault::InvertedMotor { channel }
+                    | PlantFault::InvertedEncoder { channel }
+                    | PlantFault::DeadEncoder { channel } => usize::from(channel) < N_MOTORS,
+                    PlantFault::StuckHeater { channel } => usize::from(channel) < N_HEATERS,
+                };
+                if !ok {
+                    return Err(CommandError::BadChannel);
+                }
+                self.plant_fault = Some(fault);
                 Ok(ReplyData::Done)
             }
             Command::AllOff => {
@@ -238,7 +311,10 @@ impl Controller {
             Command::MotorMove { channel, position_m, speed_m_s } => {
                 self.gate()?;
                 let m = self.motors.get_mut(usize::from(channel)).ok_or(CommandError::BadChannel)?;
-                m.command_move(position_m, speed_m_s, now).map_err(|_| CommandError::OutOfRange)?;
+                m.command_move(position_m, speed_m_s, now).map_err(|e| match e {
+                    MotorError::NotHomed => CommandError::NotHomed,
+                    MotorError::OutOfRange => CommandError::OutOfRange,
+                })?;
                 Ok(ReplyData::Done)
             }
             Command::Heater { channel, mode, lease_ms } => {
@@ -256,14 +332,12 @@ impl Controller {
                 self.gate()?;
                 self.sequencer
                     .start_gait(gait, cycles, displacement_m, speed_m_s, &self.motors, now)
-                    .map_err(|_| CommandError::OutOfRange)?;
+                    .map_err(sequence_error)?;
                 Ok(ReplyData::Done)
             }
             Command::TuneBistable(params) => {
                 self.gate()?;
-                self.sequencer
-                    .start_tuning(params, &self.motors, &self.heaters, now)
-                    .map_err(|_| CommandError::OutOfRange)?;
+                self.sequencer.start_tuning(params, &self.motors, &self.heaters, now).map_err(sequence_error)?;
                 Ok(ReplyData::Done)
             }
         }
@@ -301,6 +375,10 @@ impl Controller {
                     let fault = match e {
                         MotorFault::Stall => Fault::MotorStall { channel },
                         MotorFault::Encoder => Fault::Encoder { channel },
+                        MotorFault::FollowingError => Fault::FollowingError { channel },
+                        MotorFault::PositionLimit => Fault::PositionLimit { channel },
+                        MotorFault::NoEncoderCounts => Fault::NoEncoderCounts { channel },
+                        MotorFault::HoldLimit => Fault::HoldLimit { channel },
                     };
                     self.fault.get_or_insert(fault);
                 }
@@ -333,6 +411,9 @@ impl Controller {
             sequencer: self.sequencer.state(),
             rx_frames: self.rx_frames,
             rx_bad_frames: self.rx_bad_frames,
+            rx_dropped_bytes: self.rx_dropped_bytes,
+            loop_overruns: self.loop_overruns,
+            homed_mask: self.motors.iter().enumerate().fold(0u8, |m, (i, c)| m | (u8::from(c.is_homed()) << i)),
         }
     }
 
@@ -346,5 +427,12 @@ impl Controller {
     /// Time since the last valid host frame (ms).
     pub fn host_silence_ms(&self, now: Instant) -> u32 {
         u32::try_from(self.watchdog.silence_us(now) / 1000).unwrap_or(u32::MAX)
+    }
+}
+
+fn sequence_error(e: SequenceError) -> CommandError {
+    match e {
+        SequenceError::NotHomed => CommandError::NotHomed,
+        SequenceError::OutOfRange | SequenceError::StepFailed => CommandError::OutOfRange,
     }
 }

@@ -63,6 +63,11 @@ pub struct HeaterConfig {
     pub max_lease_ms: u32,
     /// Thermal-runaway protection, for channels with a sensor.
     pub thermal: Option<ThermalConfig>,
+    /// Most current the driver and wiring carry (A): the switched current is
+    /// `supply / resistance` whatever the duty.
+    pub max_current_a: f32,
+    /// Most average power the joint or beam may take (W).
+    pub max_power_w: f32,
 }
 
 impl HeaterConfig {
@@ -82,6 +87,8 @@ impl HeaterConfig {
             cooldown_s: 20.0,
             max_lease_ms: 2000,
             thermal: None,
+            max_current_a: 5.0,
+            max_power_w: 4.0,
         }
     }
 
@@ -100,12 +107,63 @@ impl HeaterConfig {
             cooldown_s: 60.0,
             max_lease_ms: 2000,
             thermal: None,
+            max_current_a: 5.0,
+            max_power_w: 15.0,
         }
     }
 
     /// Power at duty 1 (W).
     pub fn full_power_w(&self) -> f32 {
         self.supply_voltage_v * self.supply_voltage_v / self.resistance_ohm
+    }
+
+    /// Checks the channel's numbers against its limits: every value finite and positive, the
+    /// softening voltage within the supply (duty at most 1), the switched current
+    /// `supply / resistance` within `max_current_a`, the softening and holding powers within
+    /// `max_power_w` (a hold current above the hold duty cap is allowed: the cap binds). The
+    /// controller refuses to arm with a channel that fails.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        let positive = |v: f32| v.is_finite() && v > 0.0;
+        if ![
+            self.supply_voltage_v,
+            self.resistance_ohm,
+            self.soften_voltage_v,
+            self.hold_current_a,
+            self.max_soften_s,
+            self.soften_energy_budget_j,
+            self.max_hold_s,
+            self.hold_energy_budget_j,
+            self.hold_duty_cap,
+            self.cooldown_s,
+            self.max_current_a,
+            self.max_power_w,
+        ]
+        .into_iter()
+        .all(positive)
+            || self.max_lease_ms == 0
+        {
+            return Err("every supply, resistance, power, time and budget must be finite and positive");
+        }
+        if self.soften_voltage_v > self.supply_voltage_v {
+            return Err("softening voltage above the supply voltage");
+        }
+        if self.hold_duty_cap > 1.0 {
+            return Err("hold duty cap above 1");
+        }
+        if self.supply_voltage_v / self.resistance_ohm > self.max_current_a {
+            return Err("supply over resistance exceeds the channel's current limit");
+        }
+        let soften_power = self.soften_voltage_v * self.soften_voltage_v / self.resistance_ohm;
+        let hold_power = self.hold_current_a * self.hold_current_a * self.resistance_ohm;
+        if soften_power > self.max_power_w || hold_power > self.max_power_w {
+            return Err("softening or holding power exceeds the channel's power limit");
+        }
+        if let Some(t) = self.thermal
+            && !(t.max_temperature_c.is_finite() && t.min_rise_c.is_finite() && t.rise_window_s > 0.0)
+        {
+            return Err("thermal limits must be finite");
+        }
+        Ok(())
     }
 
     /// Duty that applies the softening voltage's power.
@@ -169,6 +227,9 @@ pub struct HeaterChannel {
     output_phase: Phase,
     /// The duty applied since the last tick, for the energy and on-time accounts.
     output_duty: f32,
+    /// Lowest temperature since the output went off: a rise above it while off means the
+    /// switch is stuck on.
+    off_floor_c: Option<f32>,
 }
 
 impl HeaterChannel {
@@ -190,6 +251,7 @@ impl HeaterChannel {
             now: Instant(0),
             output_phase: Phase::Off,
             output_duty: 0.0,
+            off_floor_c: None,
         }
     }
 
@@ -250,6 +312,15 @@ impl HeaterChannel {
         Ok(())
     }
 
+    /// Blocks softening and holding for the cool-down time from `now` (after a reset: the
+    /// joint may have been softening when the controller restarted).
+    pub fn start_cooling(&mut self, now: Instant) {
+        self.force_off(now);
+        let until = now.plus_us(s_to_us(self.config.cooldown_s));
+        self.soften_blocked_until = self.soften_blocked_until.max(until);
+        self.hold_blocked_until = self.hold_blocked_until.max(until);
+    }
+
     /// Turns the output off now (fault, all-off, watchdog).
     pub fn force_off(&mut self, now: Instant) {
         self.end_phase(now, false);
@@ -284,13 +355,26 @@ impl HeaterChannel {
             let too_hot = temperature_c.is_some_and(|t| t.is_nan() || t > thermal.max_temperature_c);
             let heating = self.phase != Phase::Off;
             let lost_sensor = heating && temperature_c.is_none();
+            // Off since the last tick and warmer than the coolest reading since it went off by
+            // more than a softening phase's minimum rise: heat is coming from somewhere (a
+            // switch stuck on).
+            let off = self.output_duty <= 0.0 && self.phase == Phase::Off;
+            self.off_floor_c = match (off, temperature_c, self.off_floor_c) {
+                (true, Some(t), Some(floor)) => Some(floor.min(t)),
+                (true, Some(t), None) => Some(t),
+                _ => None,
+            };
+            let heating_while_off = match (off, temperature_c, self.off_floor_c) {
+                (true, Some(t), Some(floor)) => t - floor > thermal.min_rise_c,
+                _ => false,
+            };
             let no_rise = self.phase == Phase::Softening
                 && now.s_since(self.phase_start) >= thermal.rise_window_s
                 && match (self.start_temperature_c, temperature_c) {
                     (Some(t0), Some(t)) => t - t0 < thermal.min_rise_c,
                     _ => true,
                 };
-            if too_hot || lost_sensor || no_rise {
+            if too_hot || lost_sensor || no_rise || heating_while_off {
                 self.end_phase(now, true);
                 self.output_phase = Phase::Off;
                 self.output_duty = 0.0;

@@ -44,6 +44,28 @@ pub struct MotorConfig {
     pub stall_speed_m_s: f32,
     /// ... for this long (s) is a stall.
     pub stall_time_s: f32,
+    /// The motor turns backwards for positive duty (leads swapped): drive it negated.
+    pub invert_motor: bool,
+    /// The encoder counts backwards (A and B swapped): read it negated.
+    pub invert_encoder: bool,
+    /// Runaway: the position further than this from the reference (m), at any speed, is a
+    /// fault. A motor or encoder wired backwards drives away from the target at full duty
+    /// (about 0.5 m/s): this trips within a few control periods.
+    pub max_following_error_m: f32,
+    /// The measured position more than this outside `[min, max]_position_m` (m) is a fault.
+    pub limit_margin_m: f32,
+    /// Dead encoder: while the reference moves, at least this duty magnitude (well above what the
+    /// gearbox's friction takes: at duty 0.1 the free motor turns at a tenth of its free speed,
+    /// about 600 counts/s) ...
+    pub no_counts_duty: f32,
+    /// ... with not one encoder count for this long (s) is a fault. While holding, a loaded
+    /// tendon legitimately keeps the count still at some duty: the hold limit covers that.
+    pub no_counts_time_s: f32,
+    /// Holding: at least this duty magnitude (a gearmotor near stall heats up; past 3 mm of
+    /// error the stall check takes over) ...
+    pub hold_duty_limit: f32,
+    /// ... for this long (s) is a fault (a tendon pulled against a stop or overloaded).
+    pub hold_time_s: f32,
 }
 
 impl MotorConfig {
@@ -65,6 +87,14 @@ impl MotorConfig {
             stall_following_error_m: 0.003,
             stall_speed_m_s: 0.002,
             stall_time_s: 0.5,
+            invert_motor: false,
+            invert_encoder: false,
+            max_following_error_m: 0.005,
+            limit_margin_m: 0.003,
+            no_counts_duty: 0.1,
+            no_counts_time_s: 0.05,
+            hold_duty_limit: 0.35,
+            hold_time_s: 3.0,
         }
     }
 
@@ -79,6 +109,8 @@ impl MotorConfig {
 pub enum MotorError {
     /// Target outside the limits or speed not in (0, max].
     OutOfRange,
+    /// The channel's zero is unknown since the last reset ([`MotorChannel::zero_here`]).
+    NotHomed,
 }
 
 /// A motor fault (the controller latches it).
@@ -88,6 +120,14 @@ pub enum MotorFault {
     Stall,
     /// The encoder moved faster than the motor can turn (noise, a broken wire, a bad count).
     Encoder,
+    /// The position strayed from the reference by more than the bound.
+    FollowingError,
+    /// The measured position left the travel limits.
+    PositionLimit,
+    /// High duty without a single encoder count.
+    NoEncoderCounts,
+    /// Holding at high duty for too long.
+    HoldLimit,
 }
 
 /// State of one motor channel.
@@ -104,6 +144,13 @@ pub struct MotorChannel {
     duty: f32,
     last_tick: Option<Instant>,
     stall_since: Option<Instant>,
+    /// Encoder count (after inversion) at the last update, and the count that is zero.
+    count: i32,
+    zero_count: i32,
+    homed: bool,
+    /// Since when the duty has been high with the count unchanged, and that count.
+    no_counts_since: Option<(Instant, i32)>,
+    hard_hold_since: Option<Instant>,
 }
 
 impl MotorChannel {
@@ -121,7 +168,26 @@ impl MotorChannel {
             duty: 0.0,
             last_tick: None,
             stall_since: None,
+            count: 0,
+            zero_count: 0,
+            homed: false,
+            no_counts_since: None,
+            hard_hold_since: None,
         }
+    }
+
+    /// Takes the present position as tendon displacement 0 (stops the channel first).
+    pub fn zero_here(&mut self) {
+        self.stop();
+        self.zero_count = self.count;
+        self.position_m = 0.0;
+        self.measured_speed_m_s = 0.0;
+        self.homed = true;
+    }
+
+    /// Whether the channel has a known zero.
+    pub fn is_homed(&self) -> bool {
+        self.homed
     }
 
     /// Its configuration.
@@ -131,6 +197,9 @@ impl MotorChannel {
 
     /// Checks a move without applying it.
     pub fn validate_move(&self, target_m: f32, speed_m_s: f32) -> Result<(), MotorError> {
+        if !self.homed {
+            return Err(MotorError::NotHomed);
+        }
         let c = &self.config;
         let in_range = target_m.is_finite()
             && target_m >= c.min_position_m
@@ -171,6 +240,8 @@ impl MotorChannel {
         self.profile = None;
         self.duty = 0.0;
         self.stall_since = None;
+        self.no_counts_since = None;
+        self.hard_hold_since = None;
         self.pid.reset();
     }
 
@@ -189,10 +260,13 @@ impl MotorChannel {
         self.state
     }
 
-    /// One control period: takes the encoder count at `now`, returns the duty to apply.
+    /// One control period: takes the encoder count at `now`, returns the duty to apply (with
+    /// the motor's inversion applied). Any fault stops the channel.
     pub fn update(&mut self, count: i32, now: Instant) -> Result<f32, MotorFault> {
         let c = self.config;
-        let position = count as f32 * c.m_per_count();
+        let count = if c.invert_encoder { count.wrapping_neg() } else { count };
+        self.count = count;
+        let position = count.wrapping_sub(self.zero_count) as f32 * c.m_per_count();
         let dt = self.last_tick.map_or(0.0, |t| now.s_since(t));
         if dt > 0.0 {
             let raw_speed = (position - self.position_m) / dt;
@@ -208,6 +282,12 @@ impl MotorChannel {
         }
         self.position_m = position;
         self.last_tick = Some(now);
+        if self.homed
+            && (position < c.min_position_m - c.limit_margin_m || position > c.max_position_m + c.limit_margin_m)
+        {
+            self.stop();
+            return Err(MotorFault::PositionLimit);
+        }
         let Some((profile, t0)) = self.profile.filter(|_| self.state != MotorState::Idle) else {
             self.duty = 0.0;
             return Ok(0.0);
@@ -226,6 +306,37 @@ impl MotorChannel {
         {
             self.state = MotorState::Holding;
         }
+        if (x_ref - position).abs() > c.max_following_error_m {
+            self.stop();
+            return Err(MotorFault::FollowingError);
+        }
+        match self.no_counts_since {
+            // Only while the reference itself moves: at the end of a move a loaded tendon may
+            // stand still at some duty.
+            _ if self.state != MotorState::Moving
+                || t >= profile.duration_s()
+                || self.duty.abs() < c.no_counts_duty =>
+            {
+                self.no_counts_since = None
+            }
+            Some((_, at)) if at != count => self.no_counts_since = Some((now, count)),
+            Some((since, _)) if now.s_since(since) >= c.no_counts_time_s => {
+                self.stop();
+                return Err(MotorFault::NoEncoderCounts);
+            }
+            Some(_) => {}
+            None => self.no_counts_since = Some((now, count)),
+        }
+        match self.hard_hold_since {
+            // At the end of the profile, arrived (holding) or not (pulling against a load).
+            _ if t < profile.duration_s() || self.duty.abs() < c.hold_duty_limit => self.hard_hold_since = None,
+            Some(since) if now.s_since(since) >= c.hold_time_s => {
+                self.stop();
+                return Err(MotorFault::HoldLimit);
+            }
+            Some(_) => {}
+            None => self.hard_hold_since = Some(now),
+        }
         let stalling =
             (x_ref - position).abs() > c.stall_following_error_m && self.measured_speed_m_s.abs() < c.stall_speed_m_s;
         match (stalling, self.stall_since) {
@@ -237,7 +348,7 @@ impl MotorChannel {
             }
             (true, Some(_)) => {}
         }
-        Ok(self.duty)
+        Ok(if c.invert_motor { -self.duty } else { self.duty })
     }
 
     /// Report for telemetry.

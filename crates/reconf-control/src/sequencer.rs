@@ -111,6 +111,8 @@ pub enum SequenceError {
     OutOfRange,
     /// A channel refused a step (cool-down, stall, limits) or a move timed out.
     StepFailed,
+    /// A motor the sequence drives has no known zero since the last reset.
+    NotHomed,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -189,6 +191,9 @@ impl Sequencer {
         motors: &[MotorChannel; N_MOTORS],
         now: Instant,
     ) -> Result<(), SequenceError> {
+        if motors.iter().any(|m| !m.is_homed()) {
+            return Err(SequenceError::NotHomed);
+        }
         let ok = cycles >= 1
             && motors
                 .iter()
@@ -224,6 +229,9 @@ impl Sequencer {
         let m3_target = c.lc_at_zero_m - params.lc_m;
         let bend_motor = &motors[usize::from(bend_motor_for(params.theta_in_rad))];
         let m3 = &motors[usize::from(motor::M3)];
+        if !bend_motor.is_homed() || !m3.is_homed() {
+            return Err(SequenceError::NotHomed);
+        }
         let ok = params.theta_in_rad.is_finite()
             && libm::fabsf(params.theta_in_rad) <= c.max_bend_rad
             && params.lc_m >= c.lc_range_m.0

@@ -126,6 +126,21 @@ pub struct SimPlant {
     pub motors: [SimMotor; reconf_protocol::N_MOTORS],
     /// Heated joints, by channel.
     pub heaters: [SimHeater; reconf_protocol::N_HEATERS],
+    /// Injected wiring faults (see [`SimPlant::inject`]).
+    pub faults: PlantFaults,
+}
+
+/// The wiring faults a [`SimPlant`] has been given.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantFaults {
+    /// Motor leads swapped.
+    pub inverted_motor: [bool; reconf_protocol::N_MOTORS],
+    /// Encoder lines swapped: counts mirrored about the count at the injection.
+    pub inverted_encoder: [Option<i32>; reconf_protocol::N_MOTORS],
+    /// Encoder dead: the count frozen at its value at the injection.
+    pub dead_encoder: [Option<i32>; reconf_protocol::N_MOTORS],
+    /// Heater switch stuck on: full power whatever the duty.
+    pub stuck_heater: [bool; reconf_protocol::N_HEATERS],
 }
 
 impl SimPlant {
@@ -144,24 +159,67 @@ impl SimPlant {
                 let loss = 0.5 * soften_w / t_glass_rise;
                 SimHeater::new(0.5 * soften_j / t_glass_rise, loss, h.full_power_w())
             }),
+            faults: PlantFaults::default(),
+        }
+    }
+
+    /// From now on the plant has `fault` (an encoder fault keeps the count continuous at
+    /// the moment of injection, as a wire coming loose would).
+    pub fn inject(&mut self, fault: reconf_protocol::PlantFault) {
+        use reconf_protocol::PlantFault as F;
+        let f = &mut self.faults;
+        match fault {
+            F::InvertedMotor { channel } => {
+                if let Some(x) = f.inverted_motor.get_mut(usize::from(channel)) {
+                    *x = true;
+                }
+            }
+            F::InvertedEncoder { channel } => {
+                let now = self.motors.get(usize::from(channel)).map(SimMotor::count);
+                if let (Some(x), Some(c)) = (f.inverted_encoder.get_mut(usize::from(channel)), now) {
+                    *x = Some(c);
+                }
+            }
+            F::DeadEncoder { channel } => {
+                let now = self.motors.get(usize::from(channel)).map(SimMotor::count);
+                if let (Some(x), Some(c)) = (f.dead_encoder.get_mut(usize::from(channel)), now) {
+                    *x = Some(c);
+                }
+            }
+            F::StuckHeater { channel } => {
+                if let Some(x) = f.stuck_heater.get_mut(usize::from(channel)) {
+                    *x = true;
+                }
+            }
+        }
+    }
+
+    fn count(&self, i: usize) -> i32 {
+        let c = self.motors[i].count();
+        if let Some(frozen) = self.faults.dead_encoder[i] {
+            frozen
+        } else if let Some(base) = self.faults.inverted_encoder[i] {
+            base.wrapping_mul(2).wrapping_sub(c)
+        } else {
+            c
         }
     }
 
     /// Sensor readings for the controller.
     pub fn inputs(&self) -> crate::Inputs {
         crate::Inputs {
-            encoder_counts: core::array::from_fn(|i| self.motors[i].count()),
+            encoder_counts: core::array::from_fn(|i| self.count(i)),
             temperatures_c: core::array::from_fn(|i| Some(self.heaters[i].temperature_c())),
         }
     }
 
     /// Applies `outputs` for `dt_s`.
     pub fn step(&mut self, outputs: &crate::Outputs, dt_s: f32) {
-        for (m, &d) in self.motors.iter_mut().zip(&outputs.motor_duty) {
-            m.step(d, dt_s);
+        for ((m, &d), &inverted) in self.motors.iter_mut().zip(&outputs.motor_duty).zip(&self.faults.inverted_motor) {
+            m.step(if inverted { -d } else { d }, dt_s);
         }
-        for (h, &d) in self.heaters.iter_mut().zip(&outputs.heater_duty) {
-            h.step(d, dt_s);
+        for ((h, &d), &stuck) in self.heaters.iter_mut().zip(&outputs.heater_duty).zip(&self.faults.stuck_heater) {
+            h.step(if stuck { 1.0 } else { d }, dt_s);
         }
     }
 }

@@ -251,3 +251,90 @@ fn sustained_softening_stops_at_its_limit() {
     assert!(e <= c.soften_energy_budget_j);
     assert!(t_on > 25.0, "the 30 s / 75 J limits allow 25.8 s at 2.9 W; got {t_on}");
 }
+
+/// A heater switch stuck on (heating at duty 0) is caught through the thermistor: the
+/// temperature rises while the output is off.
+#[test]
+fn a_stuck_heater_is_caught_through_its_thermistor() {
+    use reconf_control::heater::ThermalConfig;
+    use reconf_protocol::{Fault, PlantFault};
+    let mut config = reconf_control::ControllerConfig::standard(reconf_protocol::Board::Emulated, [0, 1, 0]);
+    for h in &mut config.heaters {
+        h.thermal = Some(ThermalConfig { max_temperature_c: 90.0, min_rise_c: 3.0, rise_window_s: 5.0 });
+    }
+    let mut rig = Rig::with_config(config);
+    rig.send(Command::Arm).expect("arm");
+    rig.run_ms(500);
+    rig.plant.inject(PlantFault::StuckHeater { channel: 2 });
+    let t0 = rig.now;
+    assert!(rig.run_until(20_000, |r| r.ctl.fault().is_some()));
+    assert_eq!(rig.ctl.fault(), Some(Fault::ThermalRunaway { channel: 2 }));
+    let s = rig.now.s_since(t0);
+    // 12 V on 3.1 ohm (46 W) into the simulated joint: 3 degrees within a second or two.
+    assert!(s < 3.0, "{s} s");
+    assert_eq!(rig.outputs, reconf_control::Outputs::OFF);
+    // Without a sensor (the bare board) nothing can see it: the thermal fuse is the protection.
+    let mut rig = Rig::armed();
+    rig.plant.inject(PlantFault::StuckHeater { channel: 2 });
+    rig.run_ms(3000);
+    assert_eq!(rig.ctl.fault(), None);
+}
+
+/// A channel configured past its limits latches a fault that arming cannot clear.
+#[test]
+fn a_heater_configuration_past_its_limits_refuses_to_arm() {
+    use reconf_protocol::{CommandError, Fault};
+    let base = reconf_control::ControllerConfig::standard(reconf_protocol::Board::Emulated, [0, 1, 0]);
+    let cases: [(usize, fn(&mut HeaterConfig)); 5] = [
+        (0, |h| h.supply_voltage_v = 24.0), // 24 V over 3.1 ohm: 7.7 A > 5 A
+        (1, |h| h.soften_voltage_v = 14.0), // above the 12 V supply
+        (2, |h| h.resistance_ohm = 1.5),    // 3 V into 1.5 ohm = 6 W > 4 W, and 8 A
+        (3, |h| h.max_power_w = 5.0),       // the SMB's 11 W softening
+        (0, |h| h.cooldown_s = f32::NAN),
+    ];
+    for (channel, edit) in cases {
+        let mut config = base;
+        edit(&mut config.heaters[channel]);
+        assert!(config.heaters[channel].validate().is_err());
+        let mut rig = Rig::with_config(config);
+        let f = Fault::HeaterConfig { channel: channel as u8 };
+        assert_eq!(rig.ctl.fault(), Some(f));
+        assert_eq!(rig.send(Command::Arm), Err(CommandError::Faulted(f)));
+        rig.run_ms(100);
+        assert_eq!(rig.outputs, reconf_control::Outputs::OFF);
+    }
+    for h in base.heaters {
+        h.validate().expect("the standard channels are within their limits");
+    }
+    // Duty comes from each channel's own supply: an SVJ on a 5 V rail softens at (3/5)^2.
+    let mut svj5 = HeaterConfig::svj();
+    svj5.supply_voltage_v = 5.0;
+    svj5.validate().expect("valid");
+    assert!((svj5.soften_duty() - 0.36).abs() < 1e-6);
+    assert!((HeaterConfig::svj().soften_duty() - 0.0625).abs() < 1e-6);
+}
+
+/// After a reset other than power-on, every channel starts in cool-down.
+#[test]
+fn after_a_reset_every_heater_starts_cooling() {
+    use reconf_protocol::CommandError;
+    let mut rig = Rig::armed();
+    rig.ctl.start_cooling_after_reset(rig.now);
+    let soften = Command::Heater { channel: 0, mode: HeaterMode::Soften, lease_ms: 1000 };
+    assert!(matches!(rig.send(soften), Err(CommandError::CoolingDown { remaining_ms }) if remaining_ms > 19_000));
+    let smb = Command::Heater { channel: 3, mode: HeaterMode::Soften, lease_ms: 1000 };
+    assert!(matches!(rig.send(smb), Err(CommandError::CoolingDown { remaining_ms }) if remaining_ms > 59_000));
+    rig.run_ms(20_100);
+    rig.send(soften).expect("cooled");
+}
+
+/// Dropped bytes and overruns reach telemetry.
+#[test]
+fn dropped_bytes_and_overruns_are_counted() {
+    let mut rig = Rig::new();
+    rig.ctl.note_rx_dropped(7);
+    rig.ctl.note_rx_dropped(3);
+    rig.ctl.note_loop_overrun();
+    let t = rig.ctl.telemetry();
+    assert_eq!((t.rx_dropped_bytes, t.loop_overruns), (10, 1));
+}

@@ -10,6 +10,13 @@ use reconf_protocol::{Command, CommandError, Fault, MotorState};
 
 const PERIOD_US: u64 = 10_000;
 
+/// A channel with its zero at the present position (as after `ZeroHere`).
+fn homed(cfg: MotorConfig) -> MotorChannel {
+    let mut ch = MotorChannel::new(cfg);
+    ch.zero_here();
+    ch
+}
+
 fn simulate(
     channel: &mut MotorChannel,
     motor: &mut SimMotor,
@@ -32,7 +39,7 @@ fn simulate(
 fn speed_loop_tracks_the_walking_speed_and_stops_at_the_displacement() {
     // 20 mm at the thesis's walking motor speed, 18.6 mm/s.
     let cfg = MotorConfig::micro_gearmotor_capstan();
-    let mut ch = MotorChannel::new(cfg);
+    let mut ch = homed(cfg);
     let mut motor = SimMotor::micro_gearmotor();
     let t0 = simulate(&mut ch, &mut motor, Instant(0), 50, |_, _, _| {}).expect("idle");
     ch.command_move(0.020, 0.0186, t0).expect("in range");
@@ -60,7 +67,7 @@ fn speed_loop_tracks_the_walking_speed_and_stops_at_the_displacement() {
 fn position_converges_for_many_targets_and_speeds() {
     let cfg = MotorConfig::micro_gearmotor_capstan();
     for &(target, speed) in &[(0.001, 0.005), (0.010, 0.0423), (0.035, 0.100), (0.060, 0.050), (0.0, 0.020)] {
-        let mut ch = MotorChannel::new(cfg);
+        let mut ch = homed(cfg);
         let mut motor = SimMotor::micro_gearmotor();
         ch.command_move(0.030_f32.min(cfg.max_position_m), 0.05, Instant(0)).expect("ok");
         let t = simulate(&mut ch, &mut motor, Instant(0), 1500, |_, _, _| {}).expect("no stall");
@@ -83,7 +90,7 @@ fn position_converges_for_many_targets_and_speeds() {
 #[test]
 fn out_of_range_moves_are_refused() {
     let cfg = MotorConfig::micro_gearmotor_capstan();
-    let mut ch = MotorChannel::new(cfg);
+    let mut ch = homed(cfg);
     for (x, v) in [(-0.001, 0.01), (0.061, 0.01), (0.01, 0.0), (0.01, 0.2), (f32::NAN, 0.01)] {
         assert!(ch.command_move(x, v, Instant(0)).is_err(), "{x} {v}");
     }
@@ -92,9 +99,13 @@ fn out_of_range_moves_are_refused() {
 
 #[test]
 fn a_jammed_tendon_is_a_stall_and_anti_windup_limits_the_overshoot_after_a_short_jam() {
-    let cfg = MotorConfig::micro_gearmotor_capstan();
+    // The stall and anti-windup logic alone: the runaway, dead-encoder and hold checks
+    // (which a jam at high duty trips first, see `runaway_and_dead_encoders_trip_...`) are
+    // set out of the way.
+    let cfg =
+        MotorConfig { max_following_error_m: 1.0, no_counts_time_s: 100.0, ..MotorConfig::micro_gearmotor_capstan() };
     // Long jam: a stall fault.
-    let mut ch = MotorChannel::new(cfg);
+    let mut ch = homed(cfg);
     let mut motor = SimMotor::micro_gearmotor();
     motor.blocked = true;
     ch.command_move(0.02, 0.05, Instant(0)).expect("ok");
@@ -103,7 +114,7 @@ fn a_jammed_tendon_is_a_stall_and_anti_windup_limits_the_overshoot_after_a_short
     assert_eq!(ch.state(), MotorState::Idle);
 
     // Short jam (0.3 s < stall time): the integrator must not have wound up.
-    let mut ch = MotorChannel::new(cfg);
+    let mut ch = homed(cfg);
     let mut motor = SimMotor::micro_gearmotor();
     ch.command_move(0.02, 0.02, Instant(0)).expect("ok");
     let t = simulate(&mut ch, &mut motor, Instant(0), 300, |_, _, _| {}).expect("moving");
@@ -117,15 +128,17 @@ fn a_jammed_tendon_is_a_stall_and_anti_windup_limits_the_overshoot_after_a_short
 }
 
 #[test]
-fn controller_latches_a_stall_and_needs_rearm() {
+fn controller_latches_a_jam_and_needs_rearm() {
     let mut rig = Rig::armed();
     rig.plant.motors[2].blocked = true;
     rig.send(Command::MotorMove { channel: 2, position_m: 0.02, speed_m_s: 0.05 }).expect("ok");
     assert!(rig.run_until(3000, |r| r.ctl.fault().is_some()));
-    assert_eq!(rig.ctl.fault(), Some(Fault::MotorStall { channel: 2 }));
+    // Driving and not one count: a jam and a dead encoder look the same without current
+    // sensing, and both stop within the 50 ms window.
+    assert_eq!(rig.ctl.fault(), Some(Fault::NoEncoderCounts { channel: 2 }));
     assert_eq!(rig.outputs.motor_duty, [0.0; 5]);
     let refused = rig.send(Command::MotorMove { channel: 1, position_m: 0.01, speed_m_s: 0.05 });
-    assert_eq!(refused, Err(CommandError::Faulted(Fault::MotorStall { channel: 2 })));
+    assert_eq!(refused, Err(CommandError::Faulted(Fault::NoEncoderCounts { channel: 2 })));
     rig.plant.motors[2].blocked = false;
     rig.send(Command::Arm).expect("re-arm");
     rig.send(Command::MotorMove { channel: 1, position_m: 0.01, speed_m_s: 0.05 }).expect("ok");
@@ -158,7 +171,7 @@ fn retried_request_is_not_executed_twice_and_absolute_setpoints_are_idempotent()
 #[test]
 fn an_impossible_encoder_jump_is_an_encoder_fault() {
     let cfg = MotorConfig::micro_gearmotor_capstan();
-    let mut ch = MotorChannel::new(cfg);
+    let mut ch = homed(cfg);
     ch.update(0, Instant(0)).expect("first sample");
     ch.update(3, Instant::from_ms(10)).expect("3 counts in 10 ms is plausible");
     assert_eq!(ch.update(5000, Instant::from_ms(20)), Err(MotorFault::Encoder));
@@ -172,4 +185,125 @@ fn an_impossible_encoder_jump_is_an_encoder_fault() {
     rig.outputs = rig.ctl.tick(rig.now, &inputs);
     assert_eq!(rig.ctl.fault(), Some(Fault::Encoder { channel: 3 }));
     assert_eq!(rig.outputs, reconf_control::Outputs::OFF);
+}
+
+/// Injects `fault` into motor 1 of a homed, armed rig standing at `from_m`, then commands a
+/// move to `to_m` at `speed`; returns the latched fault, how long after the command it
+/// tripped (ms) and the largest travel of the real tendon meanwhile (mm).
+fn trip(fault: reconf_protocol::PlantFault, from_m: f32, to_m: f32, speed: f32) -> (Option<Fault>, u64, f32) {
+    let mut rig = Rig::armed();
+    if from_m > 0.0 {
+        rig.send(Command::MotorMove { channel: 1, position_m: from_m, speed_m_s: 0.05 }).expect("ok");
+        assert!(rig.run_until(3000, |r| r.ctl.motors()[1].is_settled()));
+    }
+    rig.run_ms(50);
+    rig.plant.inject(fault);
+    let start = rig.plant.motors[1].count();
+    rig.send(Command::MotorMove { channel: 1, position_m: to_m, speed_m_s: speed }).expect("ok");
+    let t0 = rig.now;
+    let mut travel = 0.0_f32;
+    let m_per_count = reconf_control::motor::MotorConfig::micro_gearmotor_capstan().m_per_count();
+    rig.run_until(2000, |r| {
+        travel = travel.max(((r.plant.motors[1].count() - start) as f32 * m_per_count).abs());
+        r.ctl.fault().is_some()
+    });
+    assert_eq!(rig.outputs, reconf_control::Outputs::OFF, "{fault:?}: every output off");
+    assert!(!rig.ctl.is_armed(), "disarmed");
+    (rig.ctl.fault(), rig.now.us_since(t0) / 1000, travel * 1e3)
+}
+
+#[test]
+fn runaway_and_dead_encoders_trip_their_faults_quickly_and_every_output_goes_off() {
+    use reconf_protocol::PlantFault as P;
+    // From rest, a motor or encoder wired backwards drives the tendon below 0: the position
+    // limit (3 mm margin) trips. Within 100 ms, before 8 mm of travel.
+    for speed in [0.0186, 0.05, 0.1] {
+        for f in [P::InvertedMotor { channel: 1 }, P::InvertedEncoder { channel: 1 }] {
+            let (fault, ms, mm) = trip(f, 0.0, 0.03, speed);
+            assert_eq!(fault, Some(Fault::PositionLimit { channel: 1 }), "{f:?} at {speed} m/s");
+            assert!(ms <= 100 && mm < 8.0, "{f:?} at {speed} m/s: {ms} ms, {mm:.2} mm");
+        }
+        // A dead encoder: no counts at drive for 50 ms; within 100 ms, before 4 mm.
+        let (fault, ms, mm) = trip(P::DeadEncoder { channel: 1 }, 0.0, 0.03, speed);
+        assert_eq!(fault, Some(Fault::NoEncoderCounts { channel: 1 }), "dead encoder at {speed} m/s");
+        assert!(ms <= 100 && mm < 4.0, "dead encoder at {speed} m/s: {ms} ms, {mm:.2} mm");
+    }
+    // Mid-travel, a reversed channel runs away from its target: the following error trips,
+    // whatever the speed, within 150 ms.
+    for f in [P::InvertedMotor { channel: 1 }, P::InvertedEncoder { channel: 1 }] {
+        let (fault, ms, mm) = trip(f, 0.03, 0.045, 0.05);
+        assert_eq!(fault, Some(Fault::FollowingError { channel: 1 }), "{f:?} mid-travel");
+        assert!(ms <= 150 && mm < 10.0, "{f:?} mid-travel: {ms} ms, {mm:.2} mm");
+    }
+}
+
+#[test]
+fn inversion_settings_correct_a_reversed_motor_or_encoder() {
+    use reconf_protocol::PlantFault as P;
+    for (f, fix) in [
+        (P::InvertedMotor { channel: 1 }, MotorConfig { invert_motor: true, ..MotorConfig::micro_gearmotor_capstan() }),
+        (
+            P::InvertedEncoder { channel: 1 },
+            MotorConfig { invert_encoder: true, ..MotorConfig::micro_gearmotor_capstan() },
+        ),
+    ] {
+        let mut config = reconf_control::ControllerConfig::standard(reconf_protocol::Board::Emulated, [0, 1, 0]);
+        config.motors[1] = fix;
+        let mut rig = Rig::with_config(config);
+        rig.plant.inject(f);
+        rig.send(Command::Arm).expect("arm");
+        rig.send(Command::ZeroHere { channel: 1 }).expect("zero");
+        rig.send(Command::MotorMove { channel: 1, position_m: 0.02, speed_m_s: 0.05 }).expect("ok");
+        assert!(rig.run_until(3000, |r| r.ctl.motors()[1].is_settled() || r.ctl.fault().is_some()));
+        assert_eq!(rig.ctl.fault(), None, "{f:?}");
+        assert!((rig.ctl.motors()[1].position_m() - 0.02).abs() < 5e-4, "{f:?}");
+    }
+}
+
+#[test]
+fn moves_need_a_zero_and_zeroing_refuses_during_a_sequence() {
+    let mut rig = Rig::new();
+    rig.send(Command::Arm).expect("arm");
+    let mv = Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.02 };
+    assert_eq!(rig.send(mv), Err(CommandError::NotHomed));
+    let gait = Command::Gait { gait: reconf_protocol::Gait::Walk, cycles: 1, displacement_m: 0.01, speed_m_s: 0.0186 };
+    assert_eq!(rig.send(gait), Err(CommandError::NotHomed));
+    assert_eq!(rig.ctl.telemetry().homed_mask, 0);
+    rig.send(Command::ZeroHere { channel: 0 }).expect("zero");
+    assert_eq!(rig.ctl.telemetry().homed_mask, 0b1);
+    rig.send(mv).expect("homed: accepted");
+    assert_eq!(rig.send(Command::ZeroHere { channel: 9 }), Err(CommandError::BadChannel));
+    for channel in 1..5 {
+        rig.send(Command::ZeroHere { channel }).expect("zero");
+    }
+    rig.run_ms(1000);
+    rig.send(gait).expect("every motor homed");
+    assert_eq!(rig.send(Command::ZeroHere { channel: 0 }), Err(CommandError::Busy));
+}
+
+/// Holding 10 mm against this spring takes duty 0.38 at 2.8 mm of error (measured on the
+/// simulated gearmotor); against the easy one duty 0.23 at the target.
+const SPRING_HARD: f32 = 0.25;
+const SPRING_EASY: f32 = 0.1;
+
+#[test]
+fn holding_hard_is_limited() {
+    let mut rig = Rig::armed();
+    // A stiff tendon: holding 10 mm (2 rad at the capstan) takes more than the hold limit's
+    // duty (0.35) while the error stays under the stall check's 3 mm.
+    rig.plant.motors[0].spring_duty_per_rad = SPRING_HARD;
+    rig.send(Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.05 }).expect("ok");
+    // The profile takes 0.3 s; from its end the hard hold is timed.
+    let t0 = rig.now.plus_us(300_000);
+    assert!(rig.run_until(5000, |r| r.ctl.fault().is_some()));
+    let ms = rig.now.us_since(t0) / 1000;
+    assert_eq!(rig.ctl.fault(), Some(Fault::HoldLimit { channel: 0 }));
+    assert!((2900..=3200).contains(&ms), "{ms} ms");
+    assert_eq!(rig.outputs, reconf_control::Outputs::OFF);
+    // A holding load below the limit holds indefinitely.
+    let mut rig = Rig::armed();
+    rig.plant.motors[0].spring_duty_per_rad = SPRING_EASY;
+    rig.send(Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.05 }).expect("ok");
+    rig.run_ms(6000);
+    assert_eq!(rig.ctl.fault(), None);
 }

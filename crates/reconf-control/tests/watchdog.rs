@@ -13,6 +13,9 @@ fn rig_with_period(period_us: u32) -> Rig {
     config.control_period_us = period_us;
     let mut rig = Rig::with_config(config);
     rig.send(Command::Arm).expect("arm");
+    for channel in 0..5 {
+        rig.send(Command::ZeroHere { channel }).expect("zero");
+    }
     rig
 }
 

@@ -99,6 +99,41 @@ pub enum Command {
     TuneBistable(TuneParams),
     /// Stops a running gait or tuning sequence; motors hold, heaters turn off.
     Abort,
+    /// Declares a motor's present position to be tendon displacement 0 (the tendon slack at
+    /// its rest length). After every reset the encoder zero is unknown, so absolute moves
+    /// of a channel are refused ([`CommandError::NotHomed`]) until this is sent for it.
+    ZeroHere {
+        /// Motor channel, `0..N_MOTORS`.
+        channel: u8,
+    },
+    /// Fault injection into a simulated plant (the emulator and the host's simulated
+    /// controller only; a real board answers [`CommandError::NotSupported`]).
+    InjectFault(PlantFault),
+}
+
+/// A wiring or hardware fault a simulated plant can be told to have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlantFault {
+    /// The motor's leads are swapped: positive duty turns it backwards.
+    InvertedMotor {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// The encoder's A and B lines are swapped: it counts backwards.
+    InvertedEncoder {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// The encoder gives no counts (unplugged, dead sensor).
+    DeadEncoder {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// The heater's switch is stuck on: it heats at full power whatever the duty.
+    StuckHeater {
+        /// Heater channel.
+        channel: u8,
+    },
 }
 
 /// Heater modes; the power of each comes from the channel's configuration.
@@ -222,6 +257,68 @@ pub enum Fault {
     },
     /// The controller restarted after a panic or watchdog reset.
     Reset,
+    /// A motor's position lagged or led its reference by more than the bound, whatever its
+    /// speed (a motor or encoder wired backwards runs away from the target).
+    FollowingError {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// A motor's measured position left its travel limits (plus a margin).
+    PositionLimit {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// A motor drove at high duty with no encoder counts at all (a dead or unplugged encoder,
+    /// or a jammed gearbox).
+    NoEncoderCounts {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// A motor holding its position drove hard for too long (pulling against a stop or an
+    /// overloaded tendon).
+    HoldLimit {
+        /// Motor channel.
+        channel: u8,
+    },
+    /// A heater channel's configuration (supply, resistance, powers, budgets) is outside its
+    /// limits: the controller refuses to arm.
+    HeaterConfig {
+        /// Heater channel.
+        channel: u8,
+    },
+}
+
+impl Fault {
+    /// A short name for logs and the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::HostSilence => "host-silence",
+            Self::MotorStall { .. } => "motor-stall",
+            Self::Encoder { .. } => "encoder",
+            Self::ThermalRunaway { .. } => "thermal-runaway",
+            Self::Reset => "reset",
+            Self::FollowingError { .. } => "following-error",
+            Self::PositionLimit { .. } => "position-limit",
+            Self::NoEncoderCounts { .. } => "no-encoder-counts",
+            Self::HoldLimit { .. } => "hold-limit",
+            Self::HeaterConfig { .. } => "heater-config",
+        }
+    }
+
+    /// The channel the fault is on, if it is on one.
+    pub fn channel(&self) -> Option<u8> {
+        match *self {
+            Self::HostSilence | Self::Reset => None,
+            Self::MotorStall { channel }
+            | Self::Encoder { channel }
+            | Self::ThermalRunaway { channel }
+            | Self::FollowingError { channel }
+            | Self::PositionLimit { channel }
+            | Self::NoEncoderCounts { channel }
+            | Self::HoldLimit { channel }
+            | Self::HeaterConfig { channel } => Some(channel),
+        }
+    }
 }
 
 /// Why a command was refused.
@@ -246,6 +343,10 @@ pub enum CommandError {
     HeaterBudgetSpent,
     /// A sequence is running; send [`Command::Abort`] first.
     Busy,
+    /// The motor's zero is unknown since the last reset: send [`Command::ZeroHere`] first.
+    NotHomed,
+    /// This build cannot do that (fault injection on a real board).
+    NotSupported,
 }
 
 /// Sequencer state reported in telemetry.
@@ -364,6 +465,12 @@ pub struct Telemetry {
     pub rx_frames: u32,
     /// Frames received and dropped (CRC, COBS, version, decode or overflow errors).
     pub rx_bad_frames: u32,
+    /// Received bytes dropped because the receive queue was full.
+    pub rx_dropped_bytes: u32,
+    /// Control periods that finished after the next one was due.
+    pub loop_overruns: u32,
+    /// Bit k set: motor k has a known zero ([`Command::ZeroHere`] since the last reset).
+    pub homed_mask: u8,
 }
 
 /// Answer to [`Command::Status`]: the latest telemetry plus the watchdog's view.

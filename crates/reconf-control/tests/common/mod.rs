@@ -43,9 +43,13 @@ impl Rig {
         reply.result
     }
 
+    /// Armed, with every motor zeroed where it stands (the start of every session).
     pub fn armed() -> Self {
         let mut rig = Self::new();
         rig.send(Command::Arm).expect("arm");
+        for channel in 0..reconf_protocol::N_MOTORS as u8 {
+            rig.send(Command::ZeroHere { channel }).expect("zero");
+        }
         rig
     }
 
