@@ -23,6 +23,7 @@ mod emulated;
 #[cfg(feature = "qemu")]
 use emulated as io;
 
+use cortex_m_rt::exception;
 use reconf_control::Instant;
 use rtic_monotonics::systick::prelude::*;
 
@@ -55,17 +56,62 @@ fn now() -> Instant {
     Instant::from_ms(Mono::now().duration_since_epoch().as_millis())
 }
 
-#[panic_handler]
-fn panic(_info: &core::panic::PanicInfo) -> ! {
+/// Every output off, then stop for good: the board waits for its independent watchdog to reset
+/// the chip (the controller then starts with `Fault::Reset` latched), the emulator exits through
+/// semihosting with failure.
+fn stop() -> ! {
     cortex_m::interrupt::disable();
     io::emergency_off();
-    loop {
-        cortex_m::asm::wfi();
-    }
+    io::halt()
+}
+
+#[panic_handler]
+fn panic(_info: &core::panic::PanicInfo) -> ! {
+    stop()
+}
+
+// The runtime's own fault and default handlers spin with the PWM at its last duty until the
+// watchdog fires; these turn the outputs off first. RTIC binds only the USART2 interrupt, its
+// dispatchers and SysTick (the monotonic), so these vectors are free for cortex-m-rt. The
+// faults run at priority 0 or above, so no task preempts them; `init` enables MemManage,
+// BusFault and UsageFault in SHCSR so that they are not all escalated to HardFault.
+
+/// HardFault, without the trampoline: the stacked frame is not needed to stop.
+#[exception(trampoline = false)]
+unsafe fn HardFault() -> ! {
+    stop()
+}
+
+/// NMI: on the board only the clock security system raises it (the HSE crystal failed).
+#[exception]
+unsafe fn NonMaskableInt() -> ! {
+    stop()
+}
+
+#[exception]
+fn MemoryManagement() -> ! {
+    stop()
+}
+
+#[exception]
+fn BusFault() -> ! {
+    stop()
+}
+
+#[exception]
+fn UsageFault() -> ! {
+    stop()
+}
+
+/// An interrupt or exception nothing was written for.
+#[exception]
+unsafe fn DefaultHandler(_irqn: i16) -> ! {
+    stop()
 }
 
 #[rtic::app(device = stm32f4xx_hal::pac, peripherals = true, dispatchers = [EXTI1, EXTI2])]
 mod app {
+    use cortex_m::peripheral::scb::Exception;
     use heapless::spsc::{Consumer, Producer, Queue};
     use reconf_control::{Controller, ControllerConfig};
     use reconf_protocol::{DeviceMessage, FrameDecoder, Request, encode_to_array};
@@ -93,6 +139,10 @@ mod app {
 
     #[init(local = [queue: Queue<u8, RX_QUEUE> = Queue::new()])]
     fn init(cx: init::Context) -> (Shared, Local) {
+        let mut scb = cx.core.SCB;
+        scb.enable(Exception::MemoryManagement);
+        scb.enable(Exception::BusFault);
+        scb.enable(Exception::UsageFault);
         // Outputs are driven off first thing, before clocks or anything else.
         let (serial, plant, systick_hz, reset_fault) = io::init(cx.device);
         Mono::start(cx.core.SYST, systick_hz);

@@ -11,7 +11,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use reconf_hw::protocol::{
-    CommandError, DeviceInfo, Gait, HeaterMode, N_HEATERS, N_MOTORS, SequencerState, Status, Telemetry, TuneParams,
+    CommandError, DeviceInfo, Gait, HeaterMode, N_HEATERS, N_MOTORS, PlantFault, SequencerState, Status, Telemetry,
+    TuneParams,
 };
 use reconf_hw::{HwError, Link, LinkConfig, SimulatedController};
 use serde_json::{Value, json};
@@ -36,8 +37,54 @@ pub struct HwArgs {
     /// Output format on stdout.
     #[arg(long, value_enum, default_value_t = Format::Table)]
     format: Format,
+    /// Talk to a controller that reports the emulator build (QEMU) on `--port`; refused
+    /// otherwise, so that a board flashed with the emulator image is never driven.
+    #[arg(long)]
+    allow_emulated: bool,
+    /// Before the command, take every motor's present position as tendon displacement 0
+    /// (tendons slack at their rest length). The controller refuses absolute moves of a
+    /// motor whose zero it does not know since its last reset.
+    #[arg(long)]
+    zero_here: bool,
+    /// With `--simulate`: give the simulated robot a wiring fault, then run the command:
+    /// inverted-motor:M, inverted-encoder:M, dead-encoder:M (motor M), stuck-heater:H
+    /// (heater H), or lost-host (this host stops its heartbeats). The fault must trip, turn
+    /// every output off and end the command with the fault's name (exit 1).
+    #[arg(long, value_name = "FAULT")]
+    inject: Option<String>,
     #[command(subcommand)]
     command: HwCommand,
+}
+
+/// A parsed `--inject`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Injection {
+    Plant(PlantFault),
+    LostHost,
+}
+
+fn parse_injection(text: &str) -> Result<Injection> {
+    if text == "lost-host" {
+        return Ok(Injection::LostHost);
+    }
+    let bad = || {
+        output::invalid(format!(
+            "--inject {text}: give inverted-motor:M, inverted-encoder:M, dead-encoder:M (M 0..{}), stuck-heater:H (H 0..{}) or lost-host",
+            N_MOTORS - 1,
+            N_HEATERS - 1
+        ))
+    };
+    let (kind, channel) = text.split_once(':').ok_or_else(bad)?;
+    let channel: u8 = channel.parse().map_err(|_| bad())?;
+    let motor = usize::from(channel) < N_MOTORS;
+    let fault = match kind {
+        "inverted-motor" if motor => PlantFault::InvertedMotor { channel },
+        "inverted-encoder" if motor => PlantFault::InvertedEncoder { channel },
+        "dead-encoder" if motor => PlantFault::DeadEncoder { channel },
+        "stuck-heater" if usize::from(channel) < N_HEATERS => PlantFault::StuckHeater { channel },
+        _ => return Err(bad()),
+    };
+    Ok(Injection::Plant(fault))
 }
 
 #[derive(Debug, Subcommand)]
@@ -48,6 +95,8 @@ enum HwCommand {
     Status,
     /// Clear a latched fault and enable the outputs.
     Arm,
+    /// Take a motor's (or every motor's) present position as tendon displacement 0.
+    Zero(ZeroArgs),
     /// Pull (or release) a tendon to an absolute displacement at a speed.
     Pull(PullArgs),
     /// Soften, hold or turn off a heated joint.
@@ -58,6 +107,13 @@ enum HwCommand {
     TuneBistable(TuneArgs),
     /// Record telemetry to an MCAP file (motors, heaters, status, faults; controller clock).
     Record(RecordArgs),
+}
+
+#[derive(Debug, Args)]
+struct ZeroArgs {
+    /// Motor channel; all five when absent.
+    #[arg(long)]
+    motor: Option<u8>,
 }
 
 #[derive(Debug, Args)]
@@ -167,16 +223,39 @@ struct Session {
 
 impl Session {
     fn open(args: &HwArgs) -> Result<Self> {
-        let config = LinkConfig { baud_rate: args.baud, ..LinkConfig::default() };
-        if args.simulate {
+        let mut config =
+            LinkConfig { baud_rate: args.baud, allow_emulated: args.allow_emulated, ..LinkConfig::default() };
+        if args.inject.as_deref() == Some("lost-host") {
+            // No heartbeats while waiting: the controller's 500 ms watchdog must trip.
+            config.heartbeat_interval = Duration::from_secs(3600);
+        }
+        let session = if args.simulate {
             let mut sim = SimulatedController::spawn().context("starting the simulated controller")?;
             let port = sim.take_port().context("simulated controller has no port")?;
+            config.allow_emulated = true;
             let link = Link::connect(port, config).context("handshake with the simulated controller")?;
-            return Ok(Self { link, _simulated: Some(sim) });
-        }
-        let port = args.port.as_deref().unwrap_or_default();
-        let link = Link::open(port, config).with_context(|| format!("connecting to the controller on {port}"))?;
-        Ok(Self { link, _simulated: None })
+            Self { link, _simulated: Some(sim) }
+        } else {
+            let port = args.port.as_deref().unwrap_or_default();
+            let link = Link::open(port, config)
+                .map_err(hw_error)
+                .with_context(|| format!("connecting to the controller on {port}"))?;
+            Self { link, _simulated: None }
+        };
+        let i = session.link.info();
+        eprintln!(
+            "controller: {} ({}), firmware {}.{}.{}, protocol {}",
+            match i.board {
+                reconf_hw::protocol::Board::Stm32f405 => "STM32F405 board",
+                reconf_hw::protocol::Board::Emulated => "emulator build",
+            },
+            if args.simulate { "simulated on this host".to_string() } else { args.port.clone().unwrap_or_default() },
+            i.firmware_version[0],
+            i.firmware_version[1],
+            i.firmware_version[2],
+            i.protocol_version
+        );
+        Ok(session)
     }
 
     fn close(self) -> Result<()> {
@@ -210,13 +289,49 @@ fn seconds(s: f64, what: &str) -> Result<Duration> {
 /// Runs `reconf-cli hw …`.
 pub fn run(args: HwArgs) -> Result<()> {
     validate(&args)?;
+    let injection = args.inject.as_deref().map(parse_injection).transpose()?;
     let mut session = Session::open(&args)?;
-    let result = dispatch(&args, &mut session.link);
+    let result = prepare(&args, injection, &mut session.link).and_then(|()| dispatch(&args, &mut session.link));
+    // An injected fault must show: watch a little longer after the command.
+    let result = match (result, injection) {
+        (Ok(()), Some(_)) => watch_for_fault(&mut session.link, Duration::from_secs(2)),
+        (r, _) => r,
+    };
     let closed = session.close();
     result.and(closed)
 }
 
+/// `--zero-here` and `--inject`, before the command.
+fn prepare(args: &HwArgs, injection: Option<Injection>, link: &mut Link) -> Result<()> {
+    if args.zero_here {
+        for channel in 0..N_MOTORS as u8 {
+            link.zero_here(channel).map_err(hw_error)?;
+        }
+    }
+    if let Some(Injection::Plant(fault)) = injection {
+        link.inject_fault(fault).map_err(hw_error)?;
+    }
+    Ok(())
+}
+
+/// Listens for `duration` (heartbeats unless they are switched off); a latched fault is an
+/// error naming it.
+fn watch_for_fault(link: &mut Link, duration: Duration) -> Result<()> {
+    let r = link.wait_for("a fault", duration, |_| false);
+    match r {
+        Err(HwError::WaitTimeout { .. }) => Err(anyhow::anyhow!(
+            "the injected fault did not trip within {} s of the command (nothing latched)",
+            duration.as_secs()
+        )),
+        Err(e) => Err(hw_error(e)),
+        Ok(_) => Ok(()),
+    }
+}
+
 fn validate(args: &HwArgs) -> Result<()> {
+    if args.inject.is_some() && !args.simulate {
+        return Err(output::invalid("--inject needs --simulate (a real board has no plant to inject into)"));
+    }
     match &args.command {
         HwCommand::Pull(p) => {
             if usize::from(p.motor) >= N_MOTORS {
@@ -250,6 +365,13 @@ fn validate(args: &HwArgs) -> Result<()> {
         HwCommand::Record(r) => {
             seconds(r.seconds, "--seconds")?;
         }
+        HwCommand::Zero(z) => {
+            if let Some(m) = z.motor
+                && usize::from(m) >= N_MOTORS
+            {
+                return Err(output::invalid(format!("--motor must be 0..{}, got {m}", N_MOTORS - 1)));
+            }
+        }
         HwCommand::Ping | HwCommand::Status | HwCommand::Arm => {}
     }
     Ok(())
@@ -267,6 +389,17 @@ fn dispatch(args: &HwArgs, link: &mut Link) -> Result<()> {
             link.arm().map_err(hw_error)?;
             let status = link.status().map_err(hw_error)?;
             print_status(&status, format)
+        }
+        HwCommand::Zero(z) => {
+            let channels: Vec<u8> = match z.motor {
+                Some(m) => vec![m],
+                None => (0..N_MOTORS as u8).collect(),
+            };
+            for &c in &channels {
+                link.zero_here(c).map_err(hw_error)?;
+            }
+            let status = link.status().map_err(hw_error)?;
+            print_value(&json!({"zeroed": channels, "homed_mask": status.telemetry.homed_mask}), format)
         }
         HwCommand::Pull(p) => pull(link, p, format),
         HwCommand::Heat(h) => heat(link, h, format),
@@ -335,7 +468,7 @@ fn status_json(status: &Status) -> Value {
     let t = &status.telemetry;
     json!({
         "armed": t.armed,
-        "fault": t.fault.map_or(Value::Null, |f| json!(format!("{f:?}"))),
+        "fault": t.fault.map_or(Value::Null, |f| json!(reconf_hw::fault_text(&f))),
         "sequencer": format!("{:?}", t.sequencer),
         "uptime_s": f64::from(t.uptime_ms) / 1000.0,
         "host_silence_ms": status.host_silence_ms,
@@ -345,6 +478,9 @@ fn status_json(status: &Status) -> Value {
         "heater_duties": t.heaters.iter().map(|h| h.duty).collect::<Vec<_>>(),
         "rx_frames": t.rx_frames,
         "rx_bad_frames": t.rx_bad_frames,
+        "rx_dropped_bytes": t.rx_dropped_bytes,
+        "loop_overruns": t.loop_overruns,
+        "homed": (0..N_MOTORS).map(|i| t.homed_mask & (1 << i) != 0).collect::<Vec<_>>(),
     })
 }
 
@@ -583,7 +719,16 @@ mod tests {
     use super::*;
 
     fn sim_args(command: HwCommand) -> HwArgs {
-        HwArgs { port: None, simulate: true, baud: 115_200, format: Format::Json, command }
+        HwArgs {
+            port: None,
+            simulate: true,
+            baud: 115_200,
+            format: Format::Json,
+            allow_emulated: false,
+            zero_here: true,
+            inject: None,
+            command,
+        }
     }
 
     #[test]

@@ -285,7 +285,8 @@ fn a_stuck_heater_is_caught_through_its_thermistor() {
 fn a_heater_configuration_past_its_limits_refuses_to_arm() {
     use reconf_protocol::{CommandError, Fault};
     let base = reconf_control::ControllerConfig::standard(reconf_protocol::Board::Emulated, [0, 1, 0]);
-    let cases: [(usize, fn(&mut HeaterConfig)); 5] = [
+    type Edit = fn(&mut HeaterConfig);
+    let cases: [(usize, Edit); 5] = [
         (0, |h| h.supply_voltage_v = 24.0), // 24 V over 3.1 ohm: 7.7 A > 5 A
         (1, |h| h.soften_voltage_v = 14.0), // above the 12 V supply
         (2, |h| h.resistance_ohm = 1.5),    // 3 V into 1.5 ohm = 6 W > 4 W, and 8 A

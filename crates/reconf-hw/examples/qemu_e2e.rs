@@ -13,7 +13,8 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use reconf_hw::protocol::{
-    Board, Fault, Gait, HeaterMode, HeaterState, MotorState, PROTOCOL_VERSION, SequencerState, TuneParams, TuneStep,
+    Board, Fault, Gait, HeaterMode, HeaterState, MotorState, PROTOCOL_VERSION, PlantFault, SequencerState, TuneParams,
+    TuneStep,
 };
 use reconf_hw::{Link, LinkConfig};
 
@@ -107,6 +108,16 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
         ),
     );
     link.arm()?;
+    // After a reset the controller knows no encoder zero: moves are refused until zeroed.
+    let refused = link.move_tendon(0, 0.015, 0.0186);
+    checks.check(
+        "moves refused before zeroing",
+        matches!(refused, Err(reconf_hw::HwError::Refused { error: reconf_hw::protocol::CommandError::NotHomed, .. })),
+        format_args!("{refused:?}"),
+    );
+    for channel in 0..5 {
+        link.zero_here(channel)?;
+    }
 
     // Soften the joint's SVJ (heater 0) while pulling its tendon (motor 0) to 15 mm at the
     // thesis's walking motor speed, 18.6 mm/s.
@@ -235,15 +246,42 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
             t.motors[2].position_m * 1e3
         ),
     );
+    // Wiring faults injected into the emulated plant: each trips its named fault and turns
+    // every output off (motors 1 and 4: the gait and the tuning above are done with them).
+    for (fault, expected) in [
+        (PlantFault::InvertedEncoder { channel: 1 }, Fault::PositionLimit { channel: 1 }),
+        (PlantFault::DeadEncoder { channel: 4 }, Fault::NoEncoderCounts { channel: 4 }),
+    ] {
+        link.arm()?;
+        link.inject_fault(fault)?;
+        let channel = expected.channel().unwrap_or(0);
+        let started = Instant::now();
+        link.move_tendon(channel, 0.03, 0.05)?;
+        let r = link.wait_motor_settled(channel, Duration::from_secs(3));
+        let took = started.elapsed();
+        let off = link.latest_telemetry().is_some_and(|t| {
+            !t.armed && t.motors.iter().all(|m| m.duty == 0.0) && t.heaters.iter().all(|h| h.duty == 0.0)
+        });
+        checks.check(
+            &format!("injected {fault:?}"),
+            matches!(r, Err(reconf_hw::HwError::FaultLatched { fault: f }) if f == expected)
+                && off
+                && took < Duration::from_millis(500),
+            format_args!("{r:?} after {} ms, every output off: {off}", took.as_millis()),
+        );
+    }
+    link.arm()?;
     let status = link.status()?;
     checks.check(
         "telemetry and frames",
         link.bad_frames() == 0,
         format_args!(
-            "{} telemetry messages lost, {} bad frames from the device, {} bad frames at the device",
+            "{} telemetry messages lost, {} bad frames from the device, {} bad frames at the device, {} bytes dropped at the device, {} control-loop overruns",
             link.lost_telemetry(),
             link.bad_frames(),
-            status.telemetry.rx_bad_frames
+            status.telemetry.rx_bad_frames,
+            status.telemetry.rx_dropped_bytes,
+            status.telemetry.loop_overruns
         ),
     );
     Ok(())
@@ -273,7 +311,8 @@ fn main() -> ExitCode {
         eprintln!("hard time limit reached: killing QEMU");
         let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
     });
-    let config = LinkConfig { handshake_attempts: 40, ..LinkConfig::default() };
+    // The emulator build reports itself as such: accepted here on purpose.
+    let config = LinkConfig { handshake_attempts: 40, allow_emulated: true, ..LinkConfig::default() };
     match Link::open(&pty, config) {
         Ok(mut link) => {
             if let Err(e) = run(&mut link, &mut checks) {

@@ -1,6 +1,6 @@
 //! The crate's error type.
 
-use reconf_protocol::{CommandError, FrameError};
+use reconf_protocol::{CommandError, Fault, FrameError};
 
 /// Everything that can go wrong on the link.
 #[derive(Debug, thiserror::Error)]
@@ -68,13 +68,37 @@ pub enum HwError {
     /// A message could not be framed.
     #[error("cannot frame message: {0}")]
     Frame(FrameError),
+    /// The controller latched a fault while the host waited (every output is off).
+    #[error("the controller latched a fault: {} (every output is off; re-arm to clear)", fault_text(fault))]
+    FaultLatched {
+        /// The fault.
+        fault: Fault,
+    },
+    /// The port answers as an emulator or simulated build where a real board was expected.
+    #[error(
+        "the controller on this port is the emulator build (board Emulated), not a real board: flash the board \
+         image, or pass --allow-emulated to talk to an emulator on purpose"
+    )]
+    EmulatedBoard,
+}
+
+/// `name on motor N` / `name on heater N` / `name`.
+pub fn fault_text(fault: &Fault) -> String {
+    let what = match fault {
+        Fault::ThermalRunaway { .. } | Fault::HeaterConfig { .. } => "heater",
+        _ => "motor",
+    };
+    match fault.channel() {
+        Some(c) => format!("{} on {what} {c}", fault.name()),
+        None => fault.name().to_string(),
+    }
 }
 
 /// Human-readable reason for a refused command.
 pub fn describe(error: &CommandError) -> String {
     match error {
         CommandError::NotArmed => "outputs are disarmed (arm first)".into(),
-        CommandError::Faulted(fault) => format!("fault latched: {fault:?} (re-arm to clear)"),
+        CommandError::Faulted(fault) => format!("fault latched: {} (re-arm to clear)", fault_text(fault)),
         CommandError::BadChannel => "no such channel".into(),
         CommandError::OutOfRange => "set-point outside the channel's limits".into(),
         CommandError::BadLease => "lease is zero or longer than the maximum".into(),
@@ -83,6 +107,12 @@ pub fn describe(error: &CommandError) -> String {
         }
         CommandError::HeaterBudgetSpent => "heater spent its budget for this phase".into(),
         CommandError::Busy => "a sequence is running (abort it first)".into(),
+        CommandError::NotHomed => {
+            "the motor's zero is unknown since the controller's last reset (zero it first: `hw --zero-here`, \
+             with the tendon slack at its rest length)"
+                .into()
+        }
+        CommandError::NotSupported => "this build cannot do that (fault injection needs a simulated plant)".into(),
     }
 }
 

@@ -27,6 +27,10 @@ pub struct LinkConfig {
     pub heartbeat_interval: Duration,
     /// Telemetry messages kept for [`Link::take_telemetry`]; older ones are dropped.
     pub telemetry_buffer: usize,
+    /// Accept a controller that reports [`Board::Emulated`] (the QEMU build or the host's
+    /// simulated controller). Off by default, so that a board flashed with the emulator
+    /// image is refused rather than driven.
+    pub allow_emulated: bool,
 }
 
 impl Default for LinkConfig {
@@ -38,6 +42,7 @@ impl Default for LinkConfig {
             handshake_attempts: 20,
             heartbeat_interval: Duration::from_millis(150),
             telemetry_buffer: 4096,
+            allow_emulated: false,
         }
     }
 }
@@ -86,6 +91,8 @@ pub fn command_name(command: &Command) -> &'static str {
         Command::Gait { .. } => "gait",
         Command::TuneBistable(_) => "tune-bistable",
         Command::Abort => "abort",
+        Command::ZeroHere { .. } => "zero here",
+        Command::InjectFault(_) => "inject fault",
     }
 }
 
@@ -129,6 +136,9 @@ impl Link {
             if let Some(reply) = self.await_reply(self.seq, self.config.reply_timeout)? {
                 match reply.result {
                     Ok(ReplyData::Hello(info)) if info.protocol_version == PROTOCOL_VERSION => {
+                        if info.board == reconf_protocol::Board::Emulated && !self.config.allow_emulated {
+                            return Err(HwError::EmulatedBoard);
+                        }
                         self.info = Some(info);
                         return Ok(());
                     }
@@ -279,6 +289,17 @@ impl Link {
         self.expect_done(Command::MotorMove { channel, position_m, speed_m_s })
     }
 
+    /// Declares motor `channel`'s present position as tendon displacement 0 (needed once
+    /// per controller reset before absolute moves).
+    pub fn zero_here(&mut self, channel: u8) -> Result<()> {
+        self.request(Command::ZeroHere { channel }).map(|_| ())
+    }
+
+    /// Tells a simulated plant to have `fault` (emulator and simulated controller only).
+    pub fn inject_fault(&mut self, fault: reconf_protocol::PlantFault) -> Result<()> {
+        self.request(Command::InjectFault(fault)).map(|_| ())
+    }
+
     /// Stops one motor.
     pub fn stop_motor(&mut self, channel: u8) -> Result<()> {
         self.expect_done(Command::MotorStop { channel })
@@ -314,6 +335,9 @@ impl Link {
                 each(t);
             }
             self.telemetry.clear();
+            if let Some(fault) = self.latest.and_then(|t| t.fault) {
+                return Err(HwError::FaultLatched { fault });
+            }
         }
         self.set_heater(channel, HeaterMode::Off, Duration::ZERO)
     }
@@ -376,6 +400,9 @@ impl Link {
                 && checked != Some(t.seq)
             {
                 checked = Some(t.seq);
+                if let Some(fault) = t.fault {
+                    return Err(HwError::FaultLatched { fault });
+                }
                 if done(&t) {
                     return Ok(t);
                 }

@@ -28,14 +28,15 @@ pub struct SimulatedController {
 }
 
 impl SimulatedController {
-    /// Starts the controller with the standard configuration.
+    /// Starts the controller with the standard configuration and thermistors on the
+    /// simulated joints (as the emulator build).
     pub fn spawn() -> Result<Self> {
         let version = env!("CARGO_PKG_VERSION").split('.').map(|p| p.parse().unwrap_or(0));
         let mut v = [0u8; 3];
         for (slot, part) in v.iter_mut().zip(version) {
             *slot = part;
         }
-        Self::spawn_with(ControllerConfig::standard(Board::Emulated, v))
+        Self::spawn_with(reconf_control::sim::with_thermistors(ControllerConfig::standard(Board::Emulated, v)))
     }
 
     /// Starts the controller with `config`.
@@ -125,6 +126,9 @@ fn serve(mut port: TTYPort, config: ControllerConfig, stop: &AtomicBool) {
             }
         }
         while Instant::now() >= next_tick {
+            if let Some(fault) = controller.take_plant_fault() {
+                plant.inject(fault);
+            }
             let outputs = controller.tick(now(), &plant.inputs());
             plant.step(&outputs, period.as_secs_f32());
             next_tick += period;

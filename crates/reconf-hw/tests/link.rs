@@ -7,11 +7,67 @@ use std::time::{Duration, Instant};
 use reconf_hw::protocol::{Board, CommandError, Fault, HeaterMode, HeaterState, MotorState, N_HEATERS};
 use reconf_hw::{HwError, Link, LinkConfig, SimulatedController};
 
+fn simulated_config() -> LinkConfig {
+    LinkConfig { allow_emulated: true, ..LinkConfig::default() }
+}
+
 fn connect() -> (SimulatedController, Link) {
     let mut sim = SimulatedController::spawn().expect("pty pair");
     let port = sim.take_port().expect("port");
-    let link = Link::connect(port, LinkConfig::default()).expect("handshake");
+    let mut link = Link::connect(port, simulated_config()).expect("handshake");
+    for channel in 0..5 {
+        link.zero_here(channel).expect("zero");
+    }
     (sim, link)
+}
+
+#[test]
+fn an_emulated_board_is_refused_unless_allowed() {
+    let mut sim = SimulatedController::spawn().expect("pty pair");
+    let port = sim.take_port().expect("port");
+    let r = Link::connect(port, LinkConfig::default());
+    assert!(matches!(r, Err(HwError::EmulatedBoard)), "{r:?}");
+}
+
+#[test]
+fn moves_need_a_zero_after_a_reset() {
+    let mut sim = SimulatedController::spawn().expect("pty pair");
+    let mut link = Link::connect(sim.take_port().expect("port"), simulated_config()).expect("handshake");
+    link.arm().expect("arm");
+    let r = link.move_tendon(1, 0.01, 0.02);
+    assert!(matches!(r, Err(HwError::Refused { error: CommandError::NotHomed, .. })), "{r:?}");
+    assert!(r.expect_err("refused").to_string().contains("zero"));
+    link.zero_here(1).expect("zero");
+    link.move_tendon(1, 0.01, 0.02).expect("homed");
+    assert_eq!(link.status().expect("status").telemetry.homed_mask, 0b10);
+}
+
+#[test]
+fn injected_wiring_faults_trip_their_named_faults_and_turn_everything_off() {
+    use reconf_hw::protocol::PlantFault as P;
+    for (fault, expected, within_ms) in [
+        (P::InvertedMotor { channel: 1 }, Fault::PositionLimit { channel: 1 }, 300),
+        (P::InvertedEncoder { channel: 1 }, Fault::PositionLimit { channel: 1 }, 300),
+        (P::DeadEncoder { channel: 1 }, Fault::NoEncoderCounts { channel: 1 }, 300),
+    ] {
+        let (_sim, mut link) = connect();
+        link.arm().expect("arm");
+        link.inject_fault(fault).expect("inject");
+        let started = Instant::now();
+        link.move_tendon(1, 0.03, 0.05).expect("move");
+        let r = link.wait_motor_settled(1, Duration::from_secs(3));
+        match r {
+            Err(HwError::FaultLatched { fault: f }) => {
+                assert_eq!(f, expected, "{fault:?}");
+                assert!(started.elapsed() < Duration::from_millis(within_ms), "{fault:?}: {:?}", started.elapsed());
+            }
+            other => panic!("{fault:?}: {other:?}"),
+        }
+        let t = link.latest_telemetry().expect("telemetry");
+        assert!(!t.armed && t.motors.iter().all(|m| m.duty == 0.0) && t.heaters.iter().all(|h| h.duty == 0.0));
+        let text = HwError::FaultLatched { fault: expected }.to_string();
+        assert!(text.contains(expected.name()) && text.contains("motor 1"), "{text}");
+    }
 }
 
 #[test]
@@ -90,7 +146,7 @@ fn nobody_there_fails_the_handshake_in_bounded_time() {
     let config =
         LinkConfig { handshake_attempts: 3, reply_timeout: Duration::from_millis(100), ..LinkConfig::default() };
     let started = Instant::now();
-    let r = Link::connect(Box::new(host_side), config);
+    let r = Link::connect(Box::new(host_side), LinkConfig { allow_emulated: true, ..config });
     assert!(matches!(r, Err(HwError::Handshake { attempts: 3 })), "{r:?}");
     assert!(started.elapsed() < Duration::from_secs(2));
 }
@@ -103,7 +159,7 @@ fn line_noise_before_the_handshake_is_survived_and_counted() {
     let mut noise = vec![0x55u8, 0x13, 0x00, 0x07, 0x42, 0x99, 0x00];
     noise.extend(std::iter::repeat_n(0xAB, 600));
     port.write_all(&noise).expect("write noise");
-    let mut link = Link::connect(port, LinkConfig::default()).expect("handshake after noise");
+    let mut link = Link::connect(port, simulated_config()).expect("handshake after noise");
     let status = link.status().expect("status");
     assert!(status.telemetry.rx_bad_frames >= 2, "bad frames counted: {}", status.telemetry.rx_bad_frames);
     link.close().expect("close");

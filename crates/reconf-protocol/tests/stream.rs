@@ -73,6 +73,9 @@ fn telemetry() -> impl Strategy<Value = Telemetry> {
                 sequencer: SequencerState::Gait { gait: Gait::Inch, cycle: 3, phase: ch },
                 rx_frames: seq,
                 rx_bad_frames: uptime_ms,
+                rx_dropped_bytes: uptime_ms / 3,
+                loop_overruns: uptime_ms / 7,
+                homed_mask: (uptime_ms % 32) as u8,
             }
         },
     )
@@ -199,6 +202,9 @@ fn worst_case_telemetry_fits() {
         sequencer: SequencerState::Gait { gait: Gait::Walk, cycle: u16::MAX, phase: u8::MAX },
         rx_frames: u32::MAX,
         rx_bad_frames: u32::MAX,
+        rx_dropped_bytes: u32::MAX,
+        loop_overruns: u32::MAX,
+        homed_mask: u8::MAX,
     };
     let msg = DeviceMessage::Reply(Reply {
         ack: u16::MAX,

@@ -47,6 +47,9 @@ struct StatusMsg {
     sequencer: String,
     rx_frames: u32,
     rx_bad_frames: u32,
+    rx_dropped_bytes: u32,
+    loop_overruns: u32,
+    homed_mask: u8,
     lost: u64,
 }
 
@@ -115,7 +118,20 @@ impl TelemetryRecorder {
             temperature_c: h.iter().map(|c| c.temperature_c.map(f)).collect(),
         };
         self.rec.write(self.heaters, ns, &heaters)?;
-        let fault = t.fault.map(|x| format!("{x:?}"));
+        let fault = t.fault.map(|x| {
+            let what = if matches!(
+                x,
+                reconf_protocol::Fault::ThermalRunaway { .. } | reconf_protocol::Fault::HeaterConfig { .. }
+            ) {
+                "heater"
+            } else {
+                "motor"
+            };
+            match x.channel() {
+                Some(c) => format!("{} on {what} {c}", x.name()),
+                None => x.name().to_string(),
+            }
+        });
         let status = StatusMsg {
             t_s,
             seq: t.seq,
@@ -125,6 +141,9 @@ impl TelemetryRecorder {
             sequencer: format!("{:?}", t.sequencer),
             rx_frames: t.rx_frames,
             rx_bad_frames: t.rx_bad_frames,
+            rx_dropped_bytes: t.rx_dropped_bytes,
+            loop_overruns: t.loop_overruns,
+            homed_mask: t.homed_mask,
             lost,
         };
         self.rec.write(self.status, ns, &status)?;
