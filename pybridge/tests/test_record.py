@@ -173,6 +173,9 @@ def test_record_mcap_wrapper_records_every_step_and_reward_term(env_id, tmp_path
     assert np.allclose(episodes[1]["stiffness_nm_per_rad"], env.unwrapped.stiffness)
     logs = [m["message"] for t, _, _, m in messages if t == "/log"]
     assert len(logs) == 2 and logs[0].startswith("episode 1:")
+    with open(path, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert json.loads(meta["reconf.run"]["settings"])["max_steps"] == 15 and meta["reconf.run"]["env_id"] == env_id
     assert validate_all(path) == len(messages)
 
 

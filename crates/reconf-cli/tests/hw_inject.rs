@@ -40,9 +40,12 @@ fn moves_without_a_zero_are_refused_and_bad_injections_are_invalid() {
     let (code, _, err, _) = hw(&["--simulate", "pull", "--motor", "0", "--to-mm", "5"]);
     assert_eq!(code, 1);
     assert!(err.contains("zero is unknown") && err.contains("--zero-here"), "{err}");
-    let (code, out, err, _) = hw(&["--simulate", "--zero-here", "--format", "json", "pull", "--motor", "0", "--to-mm", "5"]);
+    let (code, out, err, _) =
+        hw(&["--simulate", "--zero-here", "--format", "json", "pull", "--motor", "0", "--to-mm", "5"]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("\"position_mm\":5"), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    let pos = v["position_mm"].as_f64().expect("position");
+    assert!((pos - 5.0).abs() < 0.5, "{out}");
     for bad in ["dead-encoder:9", "melted:1", "dead-encoder", "stuck-heater:4"] {
         let (code, _, err, _) = hw(&["--simulate", "--inject", bad, "ping"]);
         assert_eq!(code, 2, "{bad}: {err}");

@@ -129,7 +129,12 @@ fn serve(mut port: TTYPort, config: ControllerConfig, stop: &AtomicBool) {
             if let Some(fault) = controller.take_plant_fault() {
                 plant.inject(fault);
             }
-            let outputs = controller.tick(now(), &plant.inputs());
+            // Each period is stamped with its scheduled time, not the wall clock: a thread
+            // starved for a while catches up period by period, and the controller sees the
+            // plant move at the rate it is stepped (a starved host must not look like a dead
+            // encoder).
+            let stamp = reconf_control::Instant::from_us(next_tick.duration_since(start).as_micros() as u64);
+            let outputs = controller.tick(stamp, &plant.inputs());
             plant.step(&outputs, period.as_secs_f32());
             next_tick += period;
         }

@@ -15,6 +15,7 @@ that was cut short.
 
 from __future__ import annotations
 
+import json
 import os
 from typing import Any
 
@@ -40,7 +41,8 @@ class RecordMcap(gym.Wrapper):
             raise InvalidParameterError(f"RecordMcap records reconf environments; got {type(env.unwrapped).__name__}")
         self._core = core
         self.path = os.fspath(path)
-        meta = {"env_id": str(env.spec.id) if env.spec is not None else type(env.unwrapped).__name__}
+        meta = {"env_id": str(env.spec.id) if env.spec is not None else type(env.unwrapped).__name__,
+                "settings": json.dumps(getattr(env.unwrapped, "settings", {}), sort_keys=True, default=str)}
         meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
         self._rec = _native.McapRecorder(self.path, core, compression, "reconf.envs.RecordMcap", meta)
         self._episode = 0
