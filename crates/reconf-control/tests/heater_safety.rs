@@ -270,6 +270,7 @@ fn a_stuck_heater_is_caught_through_its_thermistor() {
     assert!(rig.run_until(20_000, |r| r.ctl.fault().is_some()));
     assert_eq!(rig.ctl.fault(), Some(Fault::ThermalRunaway { channel: 2 }));
     let s = rig.now.s_since(t0);
+    eprintln!("stuck heater: {:?} after {s:.2} s", rig.ctl.fault());
     // 12 V on 3.1 ohm (46 W) into the simulated joint: 3 degrees within a second or two.
     assert!(s < 3.0, "{s} s");
     assert_eq!(rig.outputs, reconf_control::Outputs::OFF);

@@ -220,11 +220,13 @@ fn runaway_and_dead_encoders_trip_their_faults_quickly_and_every_output_goes_off
     for speed in [0.0186, 0.05, 0.1] {
         for f in [P::InvertedMotor { channel: 1 }, P::InvertedEncoder { channel: 1 }] {
             let (fault, ms, mm) = trip(f, 0.0, 0.03, speed);
+            eprintln!("{f:?} from rest at {speed} m/s: {fault:?} after {ms} ms, {mm:.2} mm");
             assert_eq!(fault, Some(Fault::PositionLimit { channel: 1 }), "{f:?} at {speed} m/s");
             assert!(ms <= 100 && mm < 8.0, "{f:?} at {speed} m/s: {ms} ms, {mm:.2} mm");
         }
         // A dead encoder: no counts at drive for 50 ms; within 100 ms, before 4 mm.
         let (fault, ms, mm) = trip(P::DeadEncoder { channel: 1 }, 0.0, 0.03, speed);
+        eprintln!("dead encoder at {speed} m/s: {fault:?} after {ms} ms, {mm:.2} mm");
         assert_eq!(fault, Some(Fault::NoEncoderCounts { channel: 1 }), "dead encoder at {speed} m/s");
         assert!(ms <= 100 && mm < 4.0, "dead encoder at {speed} m/s: {ms} ms, {mm:.2} mm");
     }
@@ -232,6 +234,7 @@ fn runaway_and_dead_encoders_trip_their_faults_quickly_and_every_output_goes_off
     // whatever the speed, within 150 ms.
     for f in [P::InvertedMotor { channel: 1 }, P::InvertedEncoder { channel: 1 }] {
         let (fault, ms, mm) = trip(f, 0.03, 0.045, 0.05);
+        eprintln!("{f:?} mid-travel: {fault:?} after {ms} ms, {mm:.2} mm");
         assert_eq!(fault, Some(Fault::FollowingError { channel: 1 }), "{f:?} mid-travel");
         assert!(ms <= 150 && mm < 10.0, "{f:?} mid-travel: {ms} ms, {mm:.2} mm");
     }
