@@ -16,12 +16,16 @@ fn main() {
     let qemu = env::var_os("CARGO_FEATURE_QEMU").is_some();
     let out_str = out.to_string_lossy().replace('\\', "/");
     if qemu && out_str.contains("/target/board/") {
-        fail("the `qemu` feature must not be built into target/board (the board image's folder); use `cargo build-qemu`");
+        fail(
+            "the `qemu` feature must not be built into target/board (the board image's folder); use `cargo build-qemu`",
+        );
     }
 
     println!("cargo:rerun-if-env-changed=RECONF_HSE_HZ");
     let hse_hz = match env::var("RECONF_HSE_HZ") {
-        Ok(s) => s.trim().replace('_', "").parse::<u32>().unwrap_or_else(|_| fail("RECONF_HSE_HZ: not a whole number of Hz")),
+        Ok(s) => {
+            s.trim().replace('_', "").parse::<u32>().unwrap_or_else(|_| fail("RECONF_HSE_HZ: not a whole number of Hz"))
+        }
         Err(_) => DEFAULT_HSE_HZ,
     };
     if !(4_000_000..=26_000_000).contains(&hse_hz) {
@@ -38,7 +42,7 @@ fn main() {
 fn pll_reaches_168_mhz(hse_hz: u32) -> bool {
     let m_min = hse_hz.div_ceil(2_000_000);
     let m_max = hse_hz / 1_000_000;
-    (m_min..=m_max).any(|m| hse_hz % m == 0 && 336_000_000 % (hse_hz / m) == 0)
+    (m_min..=m_max).any(|m| hse_hz.is_multiple_of(m) && 336_000_000u32.is_multiple_of(hse_hz / m))
 }
 
 fn fail(message: &str) -> ! {

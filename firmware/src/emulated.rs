@@ -10,7 +10,8 @@
 //! * a plant monitor, independent of the controller, counts outputs that are on more than
 //!   one control period past the 500 ms host-silence limit, or a heater on longer than its
 //!   maximum softening time; at `Shutdown` the emulator exits through semihosting with
-//!   status 0 only if it counted none (and status 1 from the panic handler).
+//!   status 0 only if it counted none (and status 1 from the panic and fault handlers);
+//! * fault injections the host requests (`Command::InjectFault`) go to the simulated plant.
 
 use core::sync::atomic::{AtomicU32, Ordering};
 
@@ -18,7 +19,7 @@ use cortex_m_semihosting::debug;
 use reconf_control::heater::ThermalConfig;
 use reconf_control::sim::SimPlant;
 use reconf_control::{ControllerConfig, Inputs, Instant, Outputs};
-use reconf_protocol::{Board, Fault, N_HEATERS};
+use reconf_protocol::{Board, N_HEATERS, PlantFault};
 use stm32f4xx_hal::pac::{self, USART2};
 use stm32f4xx_hal::prelude::*;
 use stm32f4xx_hal::serial::{Config, Serial};
@@ -43,8 +44,9 @@ pub struct Plant {
 
 /// Clocks at reset, USART2 at 115200 Bd, the simulated plant; returns the SysTick clock.
 ///
-/// The emulator never restarts from a watchdog, so there is no reset fault to report.
-pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32, Option<Fault>) {
+/// The emulator never restarts from a watchdog (and QEMU has no reset flags to read), so
+/// there is no reset fault to report and the heaters start cold.
+pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, crate::Boot) {
     let mut rcc = dp.RCC.constrain();
     let gpioa = dp.GPIOA.split(&mut rcc);
     let serial =
@@ -59,7 +61,7 @@ pub fn init(dp: pac::Peripherals) -> (Serial<USART2>, Plant, u32, Option<Fault>)
         max_soften_ms: core::array::from_fn(|i| (config.heaters[i].max_soften_s * 1000.0) as u64),
         period_ms: u64::from(config.control_period_us / 1000),
     };
-    (serial, plant, QEMU_SYSCLK_HZ, None)
+    (serial, plant, crate::Boot { systick_hz: QEMU_SYSCLK_HZ, reset_fault: None, cool_heaters: false })
 }
 
 impl Plant {
@@ -88,6 +90,12 @@ impl Plant {
         }
         self.sim.step(outputs, dt_s);
     }
+
+    /// A fault injection the host asked for (through the controller): the simulated plant has
+    /// it from now on.
+    pub fn inject(&mut self, fault: PlantFault) {
+        self.sim.inject(fault);
+    }
 }
 
 /// The simulated joints have thermistors: turn on thermal-runaway protection (a softening phase
@@ -112,7 +120,13 @@ pub fn on_shutdown() {
     debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
 }
 
-/// Panic: the simulated outputs have no pins; end the emulation with a failure.
-pub fn emergency_off() {
+/// Panic or fault: the simulated outputs have no pins, and nothing steps the plant after this.
+pub fn emergency_off() {}
+
+/// After [`emergency_off`]: end the emulation with a failure.
+pub fn halt() -> ! {
     debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
 }

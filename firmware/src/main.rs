@@ -9,8 +9,8 @@
 //!
 //! Two builds: the board (default) with PWM, timer-encoder and watchdog peripherals
 //! (`board.rs`), and `--features qemu` for QEMU's `netduinoplus2` machine with the simulated
-//! plant in place of pins (`emulated.rs`). Outputs are off at reset, in the panic handler, on
-//! host silence and on every fault.
+//! plant in place of pins (`emulated.rs`). Outputs are off at reset, in the panic and fault
+//! handlers, on host silence and on every fault.
 #![no_std]
 #![no_main]
 
@@ -23,8 +23,11 @@ mod emulated;
 #[cfg(feature = "qemu")]
 use emulated as io;
 
+use core::sync::atomic::{AtomicU32, Ordering};
+
 use cortex_m_rt::exception;
 use reconf_control::Instant;
+use reconf_protocol::Fault;
 use rtic_monotonics::systick::prelude::*;
 
 systick_monotonic!(Mono, 1_000);
@@ -34,14 +37,20 @@ pub const RX_QUEUE: usize = 1024;
 /// Telemetry period (ms).
 pub const TELEMETRY_PERIOD_MS: u64 = 50;
 
-const fn parse_u8(s: &str) -> u8 {
+/// A decimal number from a build-time string (digits only; saturates at `u32::MAX`).
+const fn parse_u32(s: &str) -> u32 {
     let b = s.as_bytes();
     let mut i = 0;
     let mut v: u32 = 0;
     while i < b.len() {
-        v = v * 10 + (b[i] - b'0') as u32;
+        v = v.saturating_mul(10).saturating_add((b[i] - b'0') as u32);
         i += 1;
     }
+    v
+}
+
+const fn parse_u8(s: &str) -> u8 {
+    let v = parse_u32(s);
     if v > 255 { 255 } else { v as u8 }
 }
 
@@ -51,6 +60,20 @@ pub const FIRMWARE_VERSION: [u8; 3] = [
     parse_u8(env!("CARGO_PKG_VERSION_MINOR")),
     parse_u8(env!("CARGO_PKG_VERSION_PATCH")),
 ];
+
+/// Received bytes the UART interrupt dropped because the queue was full, since the comms task
+/// last handed them to the controller.
+static RX_DROPPED: AtomicU32 = AtomicU32::new(0);
+
+/// What the board layer found at start-up.
+pub struct Boot {
+    /// SysTick input clock (Hz).
+    pub systick_hz: u32,
+    /// A fault to latch (the chip restarted from its watchdog: a hang, a panic or a fault).
+    pub reset_fault: Option<Fault>,
+    /// Every heater starts in cool-down (any reset but a power-on).
+    pub cool_heaters: bool,
+}
 
 fn now() -> Instant {
     Instant::from_ms(Mono::now().duration_since_epoch().as_millis())
@@ -120,7 +143,7 @@ mod app {
     use stm32f4xx_hal::prelude::*;
     use stm32f4xx_hal::serial::{Rx, Tx};
 
-    use super::{FIRMWARE_VERSION, Mono, RX_QUEUE, TELEMETRY_PERIOD_MS, io, now};
+    use super::{FIRMWARE_VERSION, Mono, Ordering, RX_DROPPED, RX_QUEUE, TELEMETRY_PERIOD_MS, io, now};
 
     #[shared]
     struct Shared {
@@ -143,16 +166,19 @@ mod app {
         scb.enable(Exception::MemoryManagement);
         scb.enable(Exception::BusFault);
         scb.enable(Exception::UsageFault);
-        // Outputs are driven off first thing, before clocks or anything else.
-        let (serial, plant, systick_hz, reset_fault) = io::init(cx.device);
-        Mono::start(cx.core.SYST, systick_hz);
+        // `io::init` drives the outputs off first, before the clocks start.
+        let (serial, plant, boot) = io::init(cx.device);
+        Mono::start(cx.core.SYST, boot.systick_hz);
         let (tx, mut rx) = serial.split();
         rx.listen();
         let (producer, consumer) = cx.local.queue.split();
         let config = io::configure(ControllerConfig::standard(io::BOARD, FIRMWARE_VERSION));
         let mut controller = Controller::new(config);
-        if let Some(fault) = reset_fault {
+        if let Some(fault) = boot.reset_fault {
             controller.latch_fault(fault, now());
+        }
+        if boot.cool_heaters {
+            controller.start_cooling_after_reset(now());
         }
         control::spawn().ok();
         comms::spawn().ok();
@@ -169,8 +195,11 @@ mod app {
     #[task(binds = USART2, local = [rx, producer], priority = 3)]
     fn uart_rx(cx: uart_rx::Context) {
         while let Ok(byte) = cx.local.rx.read() {
-            // A full queue drops the byte; the decoder resynchronises at the next frame.
-            let _ = cx.local.producer.enqueue(byte);
+            // A full queue drops the byte (counted); the decoder resynchronises at the next
+            // frame.
+            if cx.local.producer.enqueue(byte).is_err() {
+                RX_DROPPED.fetch_add(1, Ordering::Relaxed);
+            }
         }
     }
 
@@ -183,9 +212,17 @@ mod app {
         loop {
             let t = now();
             let inputs = cx.local.plant.read();
-            let outputs = cx.shared.controller.lock(|c| c.tick(t, &inputs));
+            let (outputs, plant_fault) = cx.shared.controller.lock(|c| (c.tick(t, &inputs), c.take_plant_fault()));
+            if let Some(fault) = plant_fault {
+                cx.local.plant.inject(fault);
+            }
             cx.local.plant.apply(&outputs, dt_s, t);
             next += period;
+            // Finished after the next period was due. The late periods still run (back to
+            // back), so the simulated plant keeps pace with the clock.
+            if Mono::now() > next {
+                cx.shared.controller.lock(|c| c.note_loop_overrun());
+            }
             Mono::delay_until(next).await;
         }
     }
@@ -202,6 +239,10 @@ mod app {
     async fn comms(mut cx: comms::Context) {
         let mut next_telemetry = Mono::now();
         loop {
+            let dropped = RX_DROPPED.swap(0, Ordering::Relaxed);
+            if dropped > 0 {
+                cx.shared.controller.lock(|c| c.note_rx_dropped(dropped));
+            }
             while let Some(byte) = cx.local.consumer.dequeue() {
                 match cx.local.decoder.push(byte) {
                     Some(Ok(request)) => {

@@ -248,9 +248,12 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
     );
     // Wiring faults injected into the emulated plant: each trips its named fault and turns
     // every output off (motors 1 and 4: the gait and the tuning above are done with them).
+    // Injected faults stay in the plant: the dead encoder first (its channel then reads a
+    // still, in-range position), the reversed encoder last (its channel ends outside its
+    // travel, and is zeroed again so that the controller can be re-armed cleanly).
     for (fault, expected) in [
-        (PlantFault::InvertedEncoder { channel: 1 }, Fault::PositionLimit { channel: 1 }),
         (PlantFault::DeadEncoder { channel: 4 }, Fault::NoEncoderCounts { channel: 4 }),
+        (PlantFault::InvertedEncoder { channel: 1 }, Fault::PositionLimit { channel: 1 }),
     ] {
         link.arm()?;
         link.inject_fault(fault)?;
@@ -270,6 +273,7 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
             format_args!("{r:?} after {} ms, every output off: {off}", took.as_millis()),
         );
     }
+    link.zero_here(1)?;
     link.arm()?;
     let status = link.status()?;
     checks.check(
