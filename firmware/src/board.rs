@@ -48,7 +48,6 @@ use crate::Boot;
 /// Reported in the handshake.
 pub const BOARD: Board = Board::Stm32f405;
 
-
 /// The HSE crystal's frequency (Hz): 8 MHz unless `RECONF_HSE_HZ` was set for the build
 /// (`build.rs` checks it: 4..26 MHz, and the PLL must reach exactly 168 MHz from it). The
 /// crystal is the default clock because the internal RC oscillator is only trimmed to ±1 % at
