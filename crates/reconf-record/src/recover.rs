@@ -93,7 +93,7 @@ pub fn scan(buf: &[u8], mut visit: impl FnMut(&ScanReport, Item<'_>) -> Result<(
         let record = match record {
             Ok(r) => r,
             Err(e) => {
-                report.stopped = Some(e.to_string());
+                report.stopped = Some(format!("the file is cut short or damaged inside a record ({e})"));
                 break;
             }
         };
