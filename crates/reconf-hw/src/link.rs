@@ -27,7 +27,7 @@ pub struct LinkConfig {
     pub heartbeat_interval: Duration,
     /// Telemetry messages kept for [`Link::take_telemetry`]; older ones are dropped.
     pub telemetry_buffer: usize,
-    /// Accept a controller that reports [`Board::Emulated`] (the QEMU build or the host's
+    /// Accept a controller that reports [`reconf_protocol::Board::Emulated`] (the QEMU build or the host's
     /// simulated controller). Off by default, so that a board flashed with the emulator
     /// image is refused rather than driven.
     pub allow_emulated: bool,
