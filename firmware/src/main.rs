@@ -194,11 +194,21 @@ mod app {
 
     #[task(binds = USART2, local = [rx, producer], priority = 3)]
     fn uart_rx(cx: uart_rx::Context) {
-        while let Ok(byte) = cx.local.rx.read() {
-            // A full queue drops the byte (counted); the decoder resynchronises at the next
-            // frame.
-            if cx.local.producer.enqueue(byte).is_err() {
-                RX_DROPPED.fetch_add(1, Ordering::Relaxed);
+        loop {
+            match cx.local.rx.read() {
+                // A full queue drops the byte (counted); the decoder resynchronises at the
+                // next frame.
+                Ok(byte) => {
+                    if cx.local.producer.enqueue(byte).is_err() {
+                        RX_DROPPED.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                Err(nb::Error::WouldBlock) => break,
+                // Overrun, framing, noise or parity: the hardware lost or garbled at least one
+                // byte (the HAL discards it and clears the flag); counted with the queue drops.
+                Err(nb::Error::Other(_)) => {
+                    RX_DROPPED.fetch_add(1, Ordering::Relaxed);
+                }
             }
         }
     }

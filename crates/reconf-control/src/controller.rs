@@ -180,7 +180,7 @@ impl Controller {
         self.trip(fault, now);
     }
 
-    /// The board layer dropped `bytes` received bytes (its queue was full).
+    /// The board layer lost `bytes` received bytes (a full queue, or UART errors).
     pub fn note_rx_dropped(&mut self, bytes: u32) {
         self.rx_dropped_bytes = self.rx_dropped_bytes.wrapping_add(bytes);
     }

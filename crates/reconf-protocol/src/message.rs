@@ -465,7 +465,8 @@ pub struct Telemetry {
     pub rx_frames: u32,
     /// Frames received and dropped (CRC, COBS, version, decode or overflow errors).
     pub rx_bad_frames: u32,
-    /// Received bytes dropped because the receive queue was full.
+    /// Received bytes lost at the controller: dropped on a full receive queue, or lost or
+    /// garbled by the UART (overrun, framing, noise or parity error).
     pub rx_dropped_bytes: u32,
     /// Control periods that finished after the next one was due.
     pub loop_overruns: u32,
