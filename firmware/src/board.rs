@@ -117,10 +117,10 @@ pub struct Thermistor {
 /// phase must warm the joint by 3 °C within 5 s. Check the rise on the bench: a sensor
 /// glued to the joint lags the wire.
 #[allow(dead_code, reason = "for THERMISTORS entries; none is fitted by default")]
-pub const SVJ_THERMAL: ThermalConfig = ThermalConfig { max_temperature_c: 120.0, min_rise_c: 3.0, rise_window_s: 5.0 };
+pub const SVJ_THERMAL: ThermalConfig = ThermalConfig::SVJ;
 /// Runaway limits for the polycarbonate beams: at most 220 °C, 3 °C within 5 s.
 #[allow(dead_code, reason = "for THERMISTORS entries; none is fitted by default")]
-pub const SMB_THERMAL: ThermalConfig = ThermalConfig { max_temperature_c: 220.0, min_rise_c: 3.0, rise_window_s: 5.0 };
+pub const SMB_THERMAL: ThermalConfig = ThermalConfig::SMB;
 
 /// Thermistor per heater channel (0..2 SVJs, 3 the beams); `None`: not fitted, and that
 /// channel has no thermal-runaway check (its on-time and energy budgets and a thermal fuse in

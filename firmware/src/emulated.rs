@@ -16,7 +16,6 @@
 use core::sync::atomic::{AtomicU32, Ordering};
 
 use cortex_m_semihosting::debug;
-use reconf_control::heater::ThermalConfig;
 use reconf_control::sim::SimPlant;
 use reconf_control::{ControllerConfig, Inputs, Instant, Outputs};
 use reconf_protocol::{Board, N_HEATERS, PlantFault};
@@ -101,12 +100,8 @@ impl Plant {
 /// The simulated joints have thermistors: turn on thermal-runaway protection (a softening phase
 /// must warm its joint by 3 °C within 5 s; PLA joints stay below 120 °C, the polycarbonate
 /// beams below 220 °C).
-pub fn configure(mut config: ControllerConfig) -> ControllerConfig {
-    for (i, h) in config.heaters.iter_mut().enumerate() {
-        let max_temperature_c = if i == usize::from(reconf_control::controller::SMB_HEATER) { 220.0 } else { 120.0 };
-        h.thermal = Some(ThermalConfig { max_temperature_c, min_rise_c: 3.0, rise_window_s: 5.0 });
-    }
-    config
+pub fn configure(config: ControllerConfig) -> ControllerConfig {
+    reconf_control::sim::with_thermistors(config)
 }
 
 /// A valid host frame arrived.

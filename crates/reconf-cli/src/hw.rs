@@ -468,7 +468,7 @@ fn status_json(status: &Status) -> Value {
     let t = &status.telemetry;
     json!({
         "armed": t.armed,
-        "fault": t.fault.map_or(Value::Null, |f| json!(reconf_hw::fault_text(&f))),
+        "fault": t.fault.map_or(Value::Null, |f| json!(f.to_string())),
         "sequencer": format!("{:?}", t.sequencer),
         "uptime_s": f64::from(t.uptime_ms) / 1000.0,
         "host_silence_ms": status.host_silence_ms,

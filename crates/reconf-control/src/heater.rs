@@ -36,6 +36,14 @@ pub struct ThermalConfig {
     pub rise_window_s: f32,
 }
 
+impl ThermalConfig {
+    /// An SVJ's PLA: at most 120 °C, and a softening phase must warm the joint by 3 °C within
+    /// 5 s.
+    pub const SVJ: ThermalConfig = ThermalConfig { max_temperature_c: 120.0, min_rise_c: 3.0, rise_window_s: 5.0 };
+    /// The polycarbonate beams: at most 220 °C, 3 °C within 5 s.
+    pub const SMB: ThermalConfig = ThermalConfig { max_temperature_c: 220.0, min_rise_c: 3.0, rise_window_s: 5.0 };
+}
+
 /// Configuration of one heater channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HeaterConfig {

@@ -224,14 +224,14 @@ impl SimPlant {
     }
 }
 
-/// `config` with thermistors on every simulated joint: thermal-runaway protection on (a
-/// softening phase must warm its joint by 3 °C within 5 s; PLA joints stay below 120 °C, the
-/// polycarbonate beams below 220 °C). The simulated plants report temperatures, a bare board
-/// does not.
+/// `config` with thermistors on every simulated joint: thermal-runaway protection on
+/// ([`crate::heater::ThermalConfig::SVJ`] for the SVJs, [`crate::heater::ThermalConfig::SMB`]
+/// for the beams). The simulated plants report temperatures, a bare board does not.
 pub fn with_thermistors(mut config: crate::ControllerConfig) -> crate::ControllerConfig {
+    use crate::heater::ThermalConfig;
     for (i, h) in config.heaters.iter_mut().enumerate() {
-        let max_temperature_c = if i == usize::from(crate::controller::SMB_HEATER) { 220.0 } else { 120.0 };
-        h.thermal = Some(crate::heater::ThermalConfig { max_temperature_c, min_rise_c: 3.0, rise_window_s: 5.0 });
+        let smb = i == usize::from(crate::controller::SMB_HEATER);
+        h.thermal = Some(if smb { ThermalConfig::SMB } else { ThermalConfig::SVJ });
     }
     config
 }

@@ -69,7 +69,7 @@ pub enum HwError {
     #[error("cannot frame message: {0}")]
     Frame(FrameError),
     /// The controller latched a fault while the host waited (every output is off).
-    #[error("the controller latched a fault: {} (every output is off; re-arm to clear)", fault_text(fault))]
+    #[error("the controller latched a fault: {fault} (every output is off; re-arm to clear)")]
     FaultLatched {
         /// The fault.
         fault: Fault,
@@ -82,23 +82,11 @@ pub enum HwError {
     EmulatedBoard,
 }
 
-/// `name on motor N` / `name on heater N` / `name`.
-pub fn fault_text(fault: &Fault) -> String {
-    let what = match fault {
-        Fault::ThermalRunaway { .. } | Fault::HeaterConfig { .. } => "heater",
-        _ => "motor",
-    };
-    match fault.channel() {
-        Some(c) => format!("{} on {what} {c}", fault.name()),
-        None => fault.name().to_string(),
-    }
-}
-
 /// Human-readable reason for a refused command.
 pub fn describe(error: &CommandError) -> String {
     match error {
         CommandError::NotArmed => "outputs are disarmed (arm first)".into(),
-        CommandError::Faulted(fault) => format!("fault latched: {} (re-arm to clear)", fault_text(fault)),
+        CommandError::Faulted(fault) => format!("fault latched: {} (re-arm to clear)", fault),
         CommandError::BadChannel => "no such channel".into(),
         CommandError::OutOfRange => "set-point outside the channel's limits".into(),
         CommandError::BadLease => "lease is zero or longer than the maximum".into(),

@@ -20,7 +20,7 @@ mod error;
 mod link;
 mod simulated;
 
-pub use error::{HwError, Result, describe, fault_text};
+pub use error::{HwError, Result, describe};
 pub use link::{Link, LinkConfig, command_name};
 pub use reconf_control::sequencer::cycle_s as gait_cycle_s;
 pub use reconf_protocol as protocol;

@@ -305,6 +305,14 @@ impl Fault {
         }
     }
 
+    /// What the channel is: `motor` or `heater`.
+    fn channel_kind(&self) -> &'static str {
+        match self {
+            Self::ThermalRunaway { .. } | Self::HeaterConfig { .. } => "heater",
+            _ => "motor",
+        }
+    }
+
     /// The channel the fault is on, if it is on one.
     pub fn channel(&self) -> Option<u8> {
         match *self {
@@ -317,6 +325,16 @@ impl Fault {
             | Self::NoEncoderCounts { channel }
             | Self::HoldLimit { channel }
             | Self::HeaterConfig { channel } => Some(channel),
+        }
+    }
+}
+
+/// `name on motor N`, `name on heater N`, or `name`.
+impl core::fmt::Display for Fault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.channel() {
+            Some(c) => write!(f, "{} on {} {c}", self.name(), self.channel_kind()),
+            None => f.write_str(self.name()),
         }
     }
 }

@@ -118,20 +118,7 @@ impl TelemetryRecorder {
             temperature_c: h.iter().map(|c| c.temperature_c.map(f)).collect(),
         };
         self.rec.write(self.heaters, ns, &heaters)?;
-        let fault = t.fault.map(|x| {
-            let what = if matches!(
-                x,
-                reconf_protocol::Fault::ThermalRunaway { .. } | reconf_protocol::Fault::HeaterConfig { .. }
-            ) {
-                "heater"
-            } else {
-                "motor"
-            };
-            match x.channel() {
-                Some(c) => format!("{} on {what} {c}", x.name()),
-                None => x.name().to_string(),
-            }
-        });
+        let fault = t.fault.map(|x| x.to_string());
         let status = StatusMsg {
             t_s,
             seq: t.seq,
