@@ -47,8 +47,9 @@ pub struct HwArgs {
     #[arg(long)]
     zero_here: bool,
     /// With `--simulate`: give the simulated robot a wiring fault, then run the command:
-    /// inverted-motor:M, inverted-encoder:M, dead-encoder:M (motor M), stuck-heater:H
-    /// (heater H), or lost-host (this host stops its heartbeats). The fault must trip, turn
+    /// inverted-motor[:M], inverted-encoder[:M], dead-encoder[:M] (motor M), stuck-heater[:H]
+    /// (heater H), or lost-host (this host stops its heartbeats). Without a channel: the one
+    /// the command drives (`pull --motor`, `heat --heater`), else 0. The fault must trip, turn
     /// every output off and end the command with the fault's name (exit 1).
     #[arg(long, value_name = "FAULT")]
     inject: Option<String>,
@@ -63,19 +64,30 @@ enum Injection {
     LostHost,
 }
 
-fn parse_injection(text: &str) -> Result<Injection> {
+/// Parses `--inject`; without `:N` the fault goes on the channel the command drives
+/// (`pull --motor`, `heat --heater`; 0 otherwise).
+fn parse_injection(text: &str, command: &HwCommand) -> Result<Injection> {
     if text == "lost-host" {
         return Ok(Injection::LostHost);
     }
     let bad = || {
         output::invalid(format!(
-            "--inject {text}: give inverted-motor:M, inverted-encoder:M, dead-encoder:M (M 0..{}), stuck-heater:H (H 0..{}) or lost-host",
+            "--inject {text}: give inverted-motor[:M], inverted-encoder[:M], dead-encoder[:M] (M 0..{}), stuck-heater[:H] (H 0..{}) or lost-host",
             N_MOTORS - 1,
             N_HEATERS - 1
         ))
     };
-    let (kind, channel) = text.split_once(':').ok_or_else(bad)?;
-    let channel: u8 = channel.parse().map_err(|_| bad())?;
+    let (kind, channel) = match text.split_once(':') {
+        Some((kind, c)) => (kind, c.parse::<u8>().map_err(|_| bad())?),
+        None => {
+            let default = match command {
+                HwCommand::Pull(p) if text != "stuck-heater" => p.motor,
+                HwCommand::Heat(h) if text == "stuck-heater" => h.heater,
+                _ => 0,
+            };
+            (text, default)
+        }
+    };
     let motor = usize::from(channel) < N_MOTORS;
     let fault = match kind {
         "inverted-motor" if motor => PlantFault::InvertedMotor { channel },
@@ -289,7 +301,7 @@ fn seconds(s: f64, what: &str) -> Result<Duration> {
 /// Runs `reconf-cli hw …`.
 pub fn run(args: HwArgs) -> Result<()> {
     validate(&args)?;
-    let injection = args.inject.as_deref().map(parse_injection).transpose()?;
+    let injection = args.inject.as_deref().map(|t| parse_injection(t, &args.command)).transpose()?;
     let mut session = Session::open(&args)?;
     let result = prepare(&args, injection, &mut session.link).and_then(|()| dispatch(&args, &mut session.link));
     // An injected fault must show: watch a little longer after the command.

@@ -24,6 +24,10 @@ fn each_injected_fault_trips_by_name() {
         ("dead-encoder:0", vec!["pull", "--motor", "0", "--to-mm", "20"], "no-encoder-counts on motor 0"),
         ("stuck-heater:1", vec!["heat", "off", "--heater", "1"], "thermal-runaway on heater 1"),
         ("lost-host", vec!["pull", "--motor", "3", "--to-mm", "20"], "host-silence"),
+        // Without a channel: the one the command drives.
+        ("dead-encoder", vec!["pull", "--motor", "3", "--to-mm", "20"], "no-encoder-counts on motor 3"),
+        ("inverted-motor", vec!["pull", "--motor", "2", "--to-mm", "20"], "position-limit on motor 2"),
+        ("stuck-heater", vec!["heat", "off", "--heater", "2"], "thermal-runaway on heater 2"),
     ] {
         let mut args = vec!["--simulate", "--zero-here", "--inject", inject];
         args.extend(command);
@@ -46,7 +50,7 @@ fn moves_without_a_zero_are_refused_and_bad_injections_are_invalid() {
     let v: serde_json::Value = serde_json::from_str(&out).expect("json");
     let pos = v["position_mm"].as_f64().expect("position");
     assert!((pos - 5.0).abs() < 0.5, "{out}");
-    for bad in ["dead-encoder:9", "melted:1", "dead-encoder", "stuck-heater:4"] {
+    for bad in ["dead-encoder:9", "melted:1", "dead-encoder:", "stuck-heater:4"] {
         let (code, _, err, _) = hw(&["--simulate", "--inject", bad, "ping"]);
         assert_eq!(code, 2, "{bad}: {err}");
     }
