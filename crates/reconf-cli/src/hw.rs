@@ -47,7 +47,7 @@ pub struct HwArgs {
     #[arg(long)]
     zero_here: bool,
     /// With `--simulate`: give the simulated robot a wiring fault, then run the command:
-    /// inverted-motor[:M], inverted-encoder[:M], dead-encoder[:M] (motor M), stuck-heater[:H]
+    /// `inverted-motor[:M]`, `inverted-encoder[:M]`, `dead-encoder[:M]` (motor M), `stuck-heater[:H]`
     /// (heater H), or lost-host (this host stops its heartbeats). Without a channel: the one
     /// the command drives (`pull --motor`, `heat --heater`), else 0. The fault must trip, turn
     /// every output off and end the command with the fault's name (exit 1).
