@@ -72,12 +72,14 @@
 //! on ball joints, SVJ ball joints with stiffness, `connect` equalities, spatial tendons with
 //! tension-only position actuators); `benches/mujoco_peer.py` steps both.
 
+pub mod chain;
 pub mod config;
 pub mod error;
 pub mod mjcf;
 pub mod sim;
 pub mod state;
 
+pub use chain::{Chain, ChainSpec};
 pub use config::{ModuleMass, Payload, Routing, SimConfig, SolverSettings, TendonDrive};
 pub use error::{Result, SimError};
 pub use sim::Sim;

@@ -1,5 +1,5 @@
-//! What the simulator reports after every physics step (SI units, base frame: the bottom
-//! surface of module 1's bottom plate, z up).
+//! What the simulator reports after every physics step (SI units, world frame: for
+//! [`crate::Sim`] the base frame, the bottom surface of module 1's bottom plate, z up).
 
 use nalgebra::Vector3;
 use reconf_origami::{ModuleShape, Pose};
@@ -51,6 +51,8 @@ pub struct SimState {
     pub central_length_m: f64,
     /// Its length at rest, m.
     pub central_rest_m: f64,
+    /// Rate of change of the central tendon's length, m/s.
+    pub central_speed_m_s: f64,
     /// Tendon tensions during the last step, N (the central tendon's in entry 0).
     pub tensions_n: [f64; 3],
     /// Stored elastic energy of the stack, J.
@@ -93,6 +95,7 @@ impl SimState {
             tendon_speed_m_s: [0.0; 3],
             central_length_m: 0.0,
             central_rest_m: 0.0,
+            central_speed_m_s: 0.0,
             tensions_n: [0.0; 3],
             energy_j: 0.0,
             kinetic_j: 0.0,
