@@ -13,7 +13,7 @@
 
 use reconf_protocol::{
     Board, Command, CommandError, DeviceInfo, Fault, HeaterMode, N_HEATERS, N_MOTORS, PROTOCOL_VERSION, PlantFault,
-    Reply, ReplyData, Request, Status, Telemetry,
+    Reply, ReplyData, Request, SequencerState, Status, Telemetry,
 };
 
 use crate::Instant;
@@ -318,8 +318,14 @@ impl Controller {
                 Ok(ReplyData::Done)
             }
             Command::Heater { channel, mode, lease_ms } => {
+                // A gait drives only the motors: the host keeps its joints soft meanwhile
+                // (section 2.4.3 holds the moving joints with 0.1 A). The tuning procedure
+                // drives a heater itself, so it keeps them to itself.
                 if mode != HeaterMode::Off {
-                    self.gate()?;
+                    match self.gate() {
+                        Err(CommandError::Busy) if matches!(self.sequencer.state(), SequencerState::Gait { .. }) => {}
+                        other => other?,
+                    }
                 }
                 let h = self.heaters.get_mut(usize::from(channel)).ok_or(CommandError::BadChannel)?;
                 h.command(mode, lease_ms, now).map_err(|e| match e {

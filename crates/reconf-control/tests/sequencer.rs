@@ -64,6 +64,33 @@ fn bad_gait_parameters_are_refused() {
 }
 
 #[test]
+fn the_host_keeps_joints_soft_during_a_gait_but_not_during_tuning() {
+    use reconf_protocol::HeaterMode;
+    let mut rig = Rig::armed();
+    rig.send(Command::Heater { channel: 2, mode: HeaterMode::Soften, lease_ms: 1000 }).expect("soften");
+    rig.run_ms(100);
+    rig.send(Command::Gait { gait: Gait::Walk, cycles: 1, displacement_m: 0.005, speed_m_s: 0.0186 }).expect("start");
+    // Section 2.4.3 holds the moving joint soft with a small current while the legs move.
+    rig.send(Command::Heater { channel: 2, mode: HeaterMode::Hold, lease_ms: 1000 }).expect("hold during a gait");
+    rig.run_ms(100);
+    assert!(rig.ctl.heaters()[2].is_on());
+    rig.send(Command::Abort).expect("abort");
+    let params = TuneParams {
+        theta_in_rad: (-30.0_f32).to_radians(),
+        lc_m: 0.025,
+        heater_channel: SMB_HEATER,
+        heat_s: 2.0,
+        hold_s: 1.5,
+    };
+    rig.send(Command::TuneBistable(params)).expect("start tuning");
+    assert_eq!(
+        rig.send(Command::Heater { channel: 0, mode: HeaterMode::Soften, lease_ms: 1000 }),
+        Err(CommandError::Busy),
+        "the tuning procedure owns the heaters"
+    );
+}
+
+#[test]
 fn tuning_runs_the_procedure_in_order() {
     let mut rig = Rig::armed();
     let params = TuneParams {
