@@ -53,6 +53,17 @@ fn the_environments_reach_no_front_end() {
 }
 
 #[test]
+fn the_robot_reaches_no_front_end_or_hardware() {
+    let tree = normal_deps("reconf-robot");
+    for forbidden in ["clap", "pyo3", "serialport", "mcap", "indicatif", "plotters", "reconf-cli", "reconf-hw"] {
+        assert!(
+            !tree.lines().any(|l| l.split_whitespace().next() == Some(forbidden)),
+            "reconf-robot depends on {forbidden}:\n{tree}"
+        );
+    }
+}
+
+#[test]
 fn the_recorder_reaches_no_front_end() {
     let tree = normal_deps("reconf-record");
     for forbidden in ["clap", "pyo3", "serialport", "indicatif", "plotters", "reconf-cli", "reconf-hw"] {

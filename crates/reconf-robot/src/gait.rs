@@ -1,0 +1,597 @@
+//! The gaits, run by the controller's own code: one adapter turns the `reconf-control`
+//! [`Controller`] (the logic the firmware runs, its sequencer included) into the simulated
+//! robot's inputs. Its motor outputs drive simulated gearmotors ([`SimMotor`]) whose
+//! capstan winding is each tendon's displacement; its heater outputs drive each SVJ group's
+//! thermal model, and a joint turns soft above the softening temperature and rigid (at its
+//! present shape) once it has cooled below the rigid one. The adapter is also the host: it
+//! arms the controller, zeroes the motors, renews heater leases, feeds the watchdog and
+//! sequences the set-up the thesis does by hand (collapse or bend module 1, contract the
+//! body) before it starts the gait.
+
+use reconf_control::sim::SimMotor;
+use reconf_control::{Controller, ControllerConfig, Instant};
+use reconf_origami::geometry::alternating_stack;
+use reconf_origami::{CentralTendonSolver, ModuleGeometry, SvjStates};
+use reconf_protocol::{Board, Command, Gait, HeaterMode, N_HEATERS, N_MOTORS, Request};
+use serde::Serialize;
+
+use crate::error::{Result, RobotError, invalid};
+use crate::file::RobotFile;
+use crate::robot::{MODULES_PER_LEG, Robot};
+
+/// The thesis's motor speeds (section 2.4.3), m/s; inching has none printed.
+pub fn default_speed_m_s(gait: Gait) -> f64 {
+    match gait {
+        Gait::Walk => 0.0186,
+        Gait::Crawl => 0.0423,
+        Gait::Inch => 0.010,
+    }
+}
+
+/// Default tendon displacement of an actuated leg (and, inching, the body), m: walking
+/// slants module 2 within its one-soft-joint range (about 6 mm before the facet closes),
+/// crawling bends module 2 by about 50 deg, inching collapses module 4 and contracts the body.
+pub fn default_displacement_m(gait: Gait) -> f64 {
+    match gait {
+        Gait::Walk => 0.005,
+        Gait::Crawl => 0.012,
+        Gait::Inch => 0.025,
+    }
+}
+
+/// Heater channels the adapter wires to the robot's joint groups.
+const CENTRAL_HEATER: usize = 0;
+const SETUP_HEATER: usize = 1;
+const GAIT_HEATER: usize = 2;
+/// Controller period, s (the physics step).
+const PERIOD_S: f64 = 0.01;
+/// Heater lease renewed every period, ms.
+const LEASE_MS: u32 = 1000;
+/// Longest a set-up step waits for the robot to come to rest, s (a robot rocking on a soft
+/// joint goes on after it).
+const SETTLE_MAX_S: f64 = 5.0;
+/// Longest any set-up step may take, s.
+const STEP_TIMEOUT_S: f64 = 1200.0;
+
+/// Which SVJs the gait uses, per leg: found from the kinematic model once per robot.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Layout {
+    /// Each leg's yaw about the vertical, rad (module 1's bend then points outward).
+    pub leg_yaw_rad: [f64; 4],
+    /// Module 1's two SVJs the crawl and inch set-up bend.
+    pub bend_pair: [usize; 2],
+    /// Tendon displacement that bends module 1 by the file's angle, m.
+    pub bend_displacement_m: f64,
+    /// Per leg, module 2's two SVJs whose bend moves the foot down and back (crawling).
+    pub crawl_pair: [[usize; 2]; 4],
+    /// Per leg, module 2's SVJ whose slant moves the foot forward and up (walking).
+    pub walk_joint: [usize; 4],
+}
+
+fn solve_top(g: &ModuleGeometry, soft: [bool; 3], d: f64) -> Result<reconf_origami::Pose> {
+    let mut solver = CentralTendonSolver::try_with_stiffness(vec![g.clone()], vec![SvjStates(soft)], vec![[1.0; 3]])?;
+    let sol = solver.solve(d, None)?;
+    Ok(sol.modules[0].top_in_base)
+}
+
+fn leg_rotation(yaw: f64) -> nalgebra::Rotation3<f64> {
+    nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw)
+        * nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), std::f64::consts::PI)
+}
+
+impl Layout {
+    /// Works the layout out on the kinematic model (central tendon, binary SVJs).
+    pub fn new(file: &RobotFile, speeds: &GaitSettings) -> Result<Self> {
+        let modules = alternating_stack(MODULES_PER_LEG, file.legs.tube_stiffness_nm_per_rad)?;
+        let (m1, m2) = (&modules[0], &modules[1]);
+        // Module 1 bent by the file's angle with SVJs 0 and 1 soft.
+        let bend_pair = [0, 1];
+        let target = file.legs.bend_deg.to_radians();
+        let mut bend = None;
+        let mut d = 0.0;
+        while d < 0.03 {
+            d += 0.0002;
+            let Ok(t) = solve_top(m1, [true, true, false], d) else { break };
+            if t.rotation[(2, 2)].clamp(-1.0, 1.0).acos() >= target {
+                bend = Some((d, t));
+                break;
+            }
+        }
+        let (bend_displacement_m, t1) =
+            bend.ok_or_else(|| invalid(format!("module 1 cannot bend by {} deg", file.legs.bend_deg)))?;
+        let axis = t1.rotation * nalgebra::Vector3::z();
+        let psi = axis.y.atan2(axis.x);
+        // Leg-frame (a, b, c) maps to Rz(yaw) (a, -b, -c): the bent leg's direction at
+        // angle yaw - psi, which must point outward (+y left, -y right).
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        let leg_yaw_rad = [half_pi + psi, -half_pi + psi, half_pi + psi, -half_pi + psi];
+        let rest34: f64 = modules[2..].iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
+        let tip_move = |pose: &reconf_origami::Pose| -> nalgebra::Vector3<f64> {
+            pose.rotation * nalgebra::Vector3::new(0.0, 0.0, rest34) + pose.translation
+        };
+        let rest2 = reconf_origami::chain::compose_chain(std::slice::from_ref(m2), &[m2.rest_shape()])[0].top_in_base;
+        let mut crawl_pair = [[0, 1]; 4];
+        for (leg, pair) in crawl_pair.iter_mut().enumerate() {
+            let r = leg_rotation(leg_yaw_rad[leg]) * t1.rotation;
+            let mut best = f64::NEG_INFINITY;
+            for rigid in 0..3 {
+                let soft = [rigid != 0, rigid != 1, rigid != 2];
+                let Ok(t2) = solve_top(m2, soft, speeds.crawl_displacement_m) else { continue };
+                let delta = r * (tip_move(&t2) - tip_move(&rest2));
+                let score = -delta.x - delta.z;
+                if score > best {
+                    best = score;
+                    let p: Vec<usize> = (0..3).filter(|j| *j != rigid).collect();
+                    *pair = [p[0], p[1]];
+                }
+            }
+        }
+        let t1c = solve_top(m1, [true; 3], file.legs.walk_collapse_mm * 1e-3)?;
+        let mut walk_joint = [0; 4];
+        for (leg, joint) in walk_joint.iter_mut().enumerate() {
+            let r = leg_rotation(leg_yaw_rad[leg]) * t1c.rotation;
+            let mut best = f64::NEG_INFINITY;
+            for j in 0..3 {
+                let mut soft = [false; 3];
+                soft[j] = true;
+                let Ok(t2) = solve_top(m2, soft, speeds.walk_displacement_m) else { continue };
+                let delta = r * (tip_move(&t2) - tip_move(&rest2));
+                if delta.x > best {
+                    best = delta.x;
+                    *joint = j;
+                }
+            }
+        }
+        Ok(Layout { leg_yaw_rad, bend_pair, bend_displacement_m, crawl_pair, walk_joint })
+    }
+}
+
+/// The displacements the layout is worked out for (the gait's own, m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaitSettings {
+    /// Walking displacement, m.
+    pub walk_displacement_m: f64,
+    /// Crawling displacement, m.
+    pub crawl_displacement_m: f64,
+}
+
+/// One gait run's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaitRun {
+    /// Which gait.
+    pub gait: Gait,
+    /// Cycles to run.
+    pub cycles: u16,
+    /// Motor (tendon) speed, m/s.
+    pub speed_m_s: f64,
+    /// Tendon displacement of an actuated leg, m.
+    pub displacement_m: f64,
+}
+
+/// What one cycle (or the whole run) did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CycleReport {
+    /// Forward distance of the robot's centre of mass along the start heading, mm.
+    pub distance_mm: f64,
+    /// Its mean speed, mm/s.
+    pub speed_mm_s: f64,
+    /// Duration, s.
+    pub cycle_s: f64,
+    /// Sideways displacement, mm (positive to the left).
+    pub lateral_drift_mm: f64,
+    /// Change of heading, deg (positive turning left).
+    pub heading_change_deg: f64,
+    /// Mechanical work of the five motors on their tendons, J.
+    pub motor_energy_j: f64,
+    /// Electrical energy into the heaters, J.
+    pub heater_energy_j: f64,
+}
+
+/// A whole run: the set-up, each cycle and the overall figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GaitReport {
+    /// The gait.
+    pub gait: &'static str,
+    /// Simulated time of the set-up before the first cycle, s.
+    pub setup_s: f64,
+    /// Per cycle.
+    pub cycles: Vec<CycleReport>,
+    /// The whole gait (all cycles).
+    pub overall: CycleReport,
+    /// Lowest plate origin seen during the gait, mm (negative would be through the ground).
+    pub lowest_plate_mm: f64,
+    /// The joints and leg turns the gait used.
+    pub layout: Layout,
+}
+
+/// A sample of the run for plots: time (s), centre of mass (m), heading (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Centre of mass, m.
+    pub com_m: [f64; 3],
+    /// Heading, rad.
+    pub heading_rad: f64,
+    /// Leg tendon displacements (commanded by the motors), m.
+    pub tendons_m: [f64; 5],
+}
+
+/// The SVJs on each heater channel, as (leg, module, joint); channel 0 also softens the
+/// central body.
+type Groups = [Vec<(usize, usize, usize)>; N_HEATERS];
+
+/// The controller, its simulated motors and joint temperatures, and the robot.
+pub struct Runner {
+    robot: Robot,
+    controller: Controller,
+    motors: [SimMotor; N_MOTORS],
+    capstan_m: [f64; N_MOTORS],
+    temperature_c: [f64; N_HEATERS],
+    soft: [bool; N_HEATERS],
+    groups: Groups,
+    central_on: usize,
+    heater_energy_j: f64,
+    heater_mode: [HeaterMode; N_HEATERS],
+    seq: u16,
+    now: Instant,
+    /// Samples every 0.1 s.
+    pub samples: Vec<Sample>,
+    lowest_z: f64,
+    recording: bool,
+}
+
+impl std::fmt::Debug for Runner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Runner").field("robot", &self.robot).field("now_us", &self.now.as_us()).finish_non_exhaustive()
+    }
+}
+
+impl Runner {
+    fn new(robot: Robot, groups: Groups) -> Result<Self> {
+        let config = ControllerConfig::standard(Board::Emulated, [0, 0, 0]);
+        let controller = Controller::new(config);
+        let ambient = robot.file().svj.ambient_c;
+        let mut r = Runner {
+            capstan_m: config.motors.map(|m| f64::from(m.capstan_radius_m)),
+            robot,
+            controller,
+            motors: [SimMotor::micro_gearmotor(); N_MOTORS],
+            temperature_c: [ambient; N_HEATERS],
+            soft: [false; N_HEATERS],
+            groups,
+            central_on: CENTRAL_HEATER,
+            heater_energy_j: 0.0,
+            heater_mode: [HeaterMode::Off; N_HEATERS],
+            seq: 0,
+            now: Instant(0),
+            samples: Vec::new(),
+            lowest_z: f64::INFINITY,
+            recording: false,
+        };
+        r.send(Command::Hello)?;
+        r.send(Command::Arm)?;
+        for c in 0..N_MOTORS as u8 {
+            r.send(Command::ZeroHere { channel: c })?;
+        }
+        Ok(r)
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    fn send(&mut self, command: Command) -> Result<()> {
+        self.seq = self.seq.wrapping_add(1);
+        let reply = self.controller.handle(&Request { seq: self.seq, command }, self.now);
+        reply.result.map(|_| ()).map_err(|e| RobotError::Controller(format!("{command:?} refused: {e:?}")))
+    }
+
+    fn heater(&mut self, channel: usize, mode: HeaterMode) -> Result<()> {
+        self.heater_mode[channel] = mode;
+        self.send(Command::Heater { channel: channel as u8, mode, lease_ms: LEASE_MS })
+    }
+
+    fn motor_move(&mut self, channel: usize, position_m: f64, speed_m_s: f64) -> Result<()> {
+        self.send(Command::MotorMove {
+            channel: channel as u8,
+            position_m: position_m as f32,
+            speed_m_s: speed_m_s as f32,
+        })
+    }
+
+    fn winding_m(&self, channel: usize) -> f64 {
+        (f64::from(self.motors[channel].angle_rad()) * self.capstan_m[channel]).max(0.0)
+    }
+
+    /// One control period; `physics` false holds the robot's world still (a set-up wait
+    /// while nothing moves: only the controller, motors and temperatures advance).
+    fn tick(&mut self, physics: bool) -> Result<()> {
+        self.now = self.now.plus_us(10_000);
+        // The host's side: the watchdog fed, every heater lease renewed.
+        self.send(Command::Heartbeat)?;
+        for c in 0..N_HEATERS {
+            if self.heater_mode[c] != HeaterMode::Off {
+                let mode = self.heater_mode[c];
+                self.send(Command::Heater { channel: c as u8, mode, lease_ms: LEASE_MS })?;
+            }
+        }
+        let inputs = reconf_control::Inputs {
+            encoder_counts: core::array::from_fn(|i| self.motors[i].count()),
+            temperatures_c: [None; N_HEATERS],
+        };
+        let out = self.controller.tick(self.now, &inputs);
+        if let Some(f) = self.controller.fault() {
+            return Err(RobotError::Controller(format!("fault latched: {f}")));
+        }
+        for (m, d) in self.motors.iter_mut().zip(out.motor_duty) {
+            m.step(d, PERIOD_S as f32);
+        }
+        let th = self.robot.file().svj.clone();
+        let config = *self.controller.config();
+        for c in 0..N_HEATERS {
+            let p = f64::from(out.heater_duty[c]) * f64::from(config.heaters[c].full_power_w());
+            // Every joint of a group has its own wire on the channel's driver: each takes `p`.
+            let joints = self.groups[c].len() + usize::from(c == self.central_on) * 4;
+            self.heater_energy_j += p * PERIOD_S * joints as f64;
+            let t = &mut self.temperature_c[c];
+            *t += PERIOD_S / th.capacity_j_per_k * (p - th.loss_w_per_k * (*t - th.ambient_c));
+            let soft = if *t >= th.soft_above_c {
+                true
+            } else if *t <= th.rigid_below_c {
+                false
+            } else {
+                self.soft[c]
+            };
+            if soft != self.soft[c] {
+                self.soft[c] = soft;
+                for &(leg, module, joint) in &self.groups[c].clone() {
+                    self.robot.set_leg_svj(leg, module, joint, soft)?;
+                }
+                if c == self.central_on {
+                    self.robot.set_central_soft(soft);
+                }
+            }
+        }
+        let legs = [0, 1, 2, 3].map(|i| self.winding_m(i));
+        self.robot.set_commands(legs, self.winding_m(4))?;
+        if physics {
+            self.robot.step()?;
+            if self.recording {
+                self.lowest_z = self.lowest_z.min(self.robot.lowest_plate_z_m());
+            }
+            if self.robot.time_s().rem_euclid(0.1) < 0.5 * PERIOD_S {
+                let (_, heading_rad) = self.robot.heading();
+                let c = self.robot.centre_of_mass();
+                self.samples.push(Sample {
+                    t_s: self.now.as_us() as f64 * 1e-6,
+                    com_m: [c.x, c.y, c.z],
+                    heading_rad,
+                    tendons_m: core::array::from_fn(|i| self.winding_m(i)),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn time_s(&self) -> f64 {
+        self.now.as_us() as f64 * 1e-6
+    }
+
+    /// Ticks until `done` or the step's timeout.
+    fn run_until(&mut self, what: &str, physics: bool, mut done: impl FnMut(&Runner) -> bool) -> Result<()> {
+        let start = self.time_s();
+        while !done(self) {
+            if self.time_s() - start > STEP_TIMEOUT_S {
+                return Err(invalid(format!("set-up step '{what}' did not finish within {STEP_TIMEOUT_S} s")));
+            }
+            self.tick(physics)?;
+        }
+        Ok(())
+    }
+
+    fn wait_s(&mut self, s: f64) -> Result<()> {
+        let end = self.time_s() + s;
+        self.run_until("wait", true, |r| r.time_s() >= end)
+    }
+
+    fn soften(&mut self, channel: usize) -> Result<()> {
+        self.heater(channel, HeaterMode::Soften)?;
+        // Nothing moves while a joint warms: the world waits.
+        self.run_until("soften", false, |r| r.soft[channel])?;
+        self.heater(channel, HeaterMode::Hold)
+    }
+
+    fn cool(&mut self, channel: usize) -> Result<()> {
+        self.heater(channel, HeaterMode::Off)?;
+        self.run_until("cool", false, |r| !r.soft[channel])
+    }
+
+    fn pull(&mut self, channels: &[usize], position_m: f64, speed_m_s: f64) -> Result<()> {
+        for &c in channels {
+            self.motor_move(c, position_m, speed_m_s)?;
+        }
+        let moving = channels.to_vec();
+        let duration = position_m.abs() / speed_m_s + 0.5;
+        self.wait_s(duration)?;
+        let end = self.time_s() + SETTLE_MAX_S;
+        self.run_until("settle", true, |r| {
+            r.time_s() >= end
+                || (r.robot.is_still(0.002) && moving.iter().all(|&c| r.controller.motors()[c].is_settled()))
+        })
+    }
+
+    /// Steps until the robot is still, for at most [`SETTLE_MAX_S`].
+    fn settle(&mut self) -> Result<()> {
+        let end = self.time_s() + SETTLE_MAX_S;
+        self.run_until("settle", true, |r| r.time_s() >= end || r.robot.is_still(0.002))
+    }
+}
+
+/// Runs a gait on the simulated robot: builds the robot for its layout, sequences the
+/// set-up, runs the controller's gait and reports each cycle.
+pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)> {
+    if run.cycles == 0 {
+        return Err(invalid("cycles must be at least 1"));
+    }
+    if !(run.speed_m_s.is_finite() && run.speed_m_s > 0.0 && run.speed_m_s <= 0.1) {
+        return Err(invalid(format!("motor speed {} mm/s must be in (0, 100]", run.speed_m_s * 1e3)));
+    }
+    if !(run.displacement_m.is_finite() && run.displacement_m > 0.0 && run.displacement_m <= 0.05) {
+        return Err(invalid(format!("displacement {} mm must be in (0, 50]", run.displacement_m * 1e3)));
+    }
+    let settings = GaitSettings {
+        walk_displacement_m: if run.gait == Gait::Walk {
+            run.displacement_m
+        } else {
+            default_displacement_m(Gait::Walk)
+        },
+        crawl_displacement_m: if run.gait == Gait::Crawl {
+            run.displacement_m
+        } else {
+            default_displacement_m(Gait::Crawl)
+        },
+    };
+    let layout = Layout::new(file, &settings)?;
+    let robot = Robot::new(file.clone(), run.gait == Gait::Inch, layout.leg_yaw_rad)?;
+    let mut groups: Groups = Default::default();
+    let all_legs = 0..4;
+    match run.gait {
+        Gait::Walk => {
+            for leg in all_legs {
+                for j in 0..3 {
+                    groups[SETUP_HEATER].push((leg, 0, j));
+                }
+                groups[GAIT_HEATER].push((leg, 1, layout.walk_joint[leg]));
+            }
+        }
+        Gait::Crawl | Gait::Inch => {
+            for leg in all_legs {
+                for &j in &layout.bend_pair {
+                    groups[SETUP_HEATER].push((leg, 0, j));
+                }
+                if run.gait == Gait::Crawl {
+                    for &j in &layout.crawl_pair[leg] {
+                        groups[GAIT_HEATER].push((leg, 1, j));
+                    }
+                } else {
+                    for j in 0..3 {
+                        groups[GAIT_HEATER].push((leg, 3, j));
+                    }
+                }
+            }
+        }
+    }
+    let mut r = Runner::new(robot, groups)?;
+    let legs = [0, 1, 2, 3];
+    // Stand and settle on straight legs.
+    r.wait_s(1.0)?;
+    r.settle()?;
+    match run.gait {
+        Gait::Walk => {
+            // Collapse the central body, then module 1 of every leg, each left rigid.
+            let contract = file.central.walk_contract_mm * 1e-3;
+            if contract > 0.0 {
+                r.soften(CENTRAL_HEATER)?;
+                r.pull(&[4], contract, 0.01)?;
+                r.cool(CENTRAL_HEATER)?;
+            }
+            r.soften(SETUP_HEATER)?;
+            r.pull(&legs, file.legs.walk_collapse_mm * 1e-3, 0.01)?;
+            r.cool(SETUP_HEATER)?;
+        }
+        Gait::Crawl | Gait::Inch => {
+            r.soften(SETUP_HEATER)?;
+            r.pull(&legs, layout.bend_displacement_m, 0.005)?;
+            r.cool(SETUP_HEATER)?;
+            if run.gait == Gait::Inch {
+                r.soften(CENTRAL_HEATER)?;
+            }
+        }
+    }
+    // The motors' present windings become their zero: the gait pulls from there.
+    // (Each motor then holds there: a stopped gearmotor would unwind under the tendon.)
+    for c in 0..N_MOTORS {
+        r.send(Command::ZeroHere { channel: c as u8 })?;
+        r.motor_move(c, 0.0, 0.01)?;
+    }
+    r.soften(GAIT_HEATER)?;
+    r.settle()?;
+    let setup_s = r.time_s();
+    r.send(Command::Gait {
+        gait: run.gait,
+        cycles: run.cycles,
+        displacement_m: run.displacement_m as f32,
+        speed_m_s: run.speed_m_s as f32,
+    })?;
+    r.recording = true;
+    r.samples.clear();
+    let cycle_s = f64::from(reconf_control::sequencer::cycle_s(run.gait));
+    let mut cycles = Vec::with_capacity(usize::from(run.cycles));
+    let start = Snapshot::take(&r);
+    let mut last = start;
+    for k in 0..run.cycles {
+        let end = setup_s + f64::from(k + 1) * cycle_s;
+        r.run_until("gait cycle", true, |r| r.time_s() >= end - 1e-9)?;
+        let now = Snapshot::take(&r);
+        cycles.push(now.since(&last, &start));
+        last = now;
+    }
+    let overall = last.since(&start, &start);
+    let gait = match run.gait {
+        Gait::Walk => "walk",
+        Gait::Crawl => "crawl",
+        Gait::Inch => "inch",
+    };
+    let report = GaitReport { gait, setup_s, cycles, overall, lowest_plate_mm: r.lowest_z * 1e3, layout };
+    Ok((report, r))
+}
+
+/// The figures a report is the difference of.
+#[derive(Debug, Clone, Copy)]
+struct Snapshot {
+    t: f64,
+    com: nalgebra::Vector3<f64>,
+    heading: f64,
+    motor_j: f64,
+    heater_j: f64,
+}
+
+impl Snapshot {
+    fn take(r: &Runner) -> Self {
+        let (_, heading) = r.robot.heading();
+        Snapshot {
+            t: r.time_s(),
+            com: r.robot.centre_of_mass(),
+            heading,
+            motor_j: r.robot.motor_work_j(),
+            heater_j: r.heater_energy_j,
+        }
+    }
+
+    /// This snapshot since `from`, along the heading at `start`.
+    fn since(&self, from: &Snapshot, start: &Snapshot) -> CycleReport {
+        let (s, c) = start.heading.sin_cos();
+        let d = self.com - from.com;
+        let forward = d.x * c + d.y * s;
+        let lateral = -d.x * s + d.y * c;
+        let dt = (self.t - from.t).max(1e-9);
+        let mut turn = self.heading - from.heading;
+        while turn > std::f64::consts::PI {
+            turn -= 2.0 * std::f64::consts::PI;
+        }
+        while turn < -std::f64::consts::PI {
+            turn += 2.0 * std::f64::consts::PI;
+        }
+        CycleReport {
+            distance_mm: forward * 1e3,
+            speed_mm_s: forward * 1e3 / dt,
+            cycle_s: dt,
+            lateral_drift_mm: lateral * 1e3,
+            heading_change_deg: turn.to_degrees(),
+            motor_energy_j: self.motor_j - from.motor_j,
+            heater_energy_j: self.heater_j - from.heater_j,
+        }
+    }
+}

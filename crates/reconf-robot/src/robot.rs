@@ -1,0 +1,453 @@
+//! The robot in the physics world: a front and a rear body on sliding guides, the central
+//! body as the guides' elastic, tendon-driven degree of freedom, four legs as
+//! [`reconf_sim::Chain`]s on the central tendon, the ground with directional friction for
+//! the feet and, for inching, two walls.
+//!
+//! Frame: x forward (the walking direction), y left, z up, the ground at z = 0.
+
+use ::nalgebra::Vector3;
+use rapier3d_f64::na::Unit;
+use rapier3d_f64::prelude::*;
+use reconf_origami::geometry::alternating_stack;
+use reconf_origami::{ElasticModel, ModuleGeometry};
+use reconf_sim::chain::groups::{LINKS, PLATES, WORLD};
+use reconf_sim::chain::npose;
+use reconf_sim::config::{ModuleMass, PHYSICS_DT_S, Routing, SolverSettings, TendonDrive};
+use reconf_sim::sim::{DRIFT_REFINE_M, SPEED_REFINE_M_S, new_world, refine_substeps};
+use reconf_sim::{Chain, ChainSpec};
+
+use crate::error::{Result, RobotError, invalid};
+use crate::file::RobotFile;
+
+/// Modules per leg (section 2.4.1).
+pub const MODULES_PER_LEG: usize = 4;
+/// The legs in motor-channel order: front left, front right, rear left, rear right.
+pub const LEG_NAMES: [&str; 4] = ["FL", "FR", "RL", "RR"];
+/// Stiffness of the lock that holds a rigid central body, N/m.
+const CENTRAL_LOCK_N_PER_M: f64 = 1.0e6;
+/// Line stiffness of the fifth tendon, N/m (as the legs' default line).
+const CENTRAL_LINE_N_PER_M: f64 = 2.0e4;
+/// Tension limit of every motor in the robot, N (a 3078 micro gearmotor on a 5 mm capstan
+/// stalls at about 1 N·m / 0.005 m = 200 N; kept lower for the printed parts).
+const MAX_TENSION_N: f64 = 100.0;
+
+/// Where a foot-ground contact slides: the hook gives a foot the forward or the backward
+/// friction by the direction its contact point slides along the robot's heading.
+#[derive(Debug, Clone)]
+struct FootFriction {
+    feet: [RigidBodyHandle; 4],
+    front: RigidBodyHandle,
+    forward: f64,
+    backward: f64,
+}
+
+impl PhysicsHooks for FootFriction {
+    fn modify_solver_contacts(&self, ctx: &mut ContactModificationContext) {
+        let foot = [ctx.rigid_body1, ctx.rigid_body2].into_iter().flatten().find(|h| self.feet.contains(h));
+        let (Some(foot), Some(front)) = (foot, ctx.bodies.get(self.front)) else { return };
+        let Some(body) = ctx.bodies.get(foot) else { return };
+        let heading = front.position().rotation * Vector::X;
+        let (linvel, angvel, com) = (body.linvel(), body.angvel(), body.center_of_mass());
+        let Some(rigid) = ctx.rigid_mut() else { return };
+        let Some(contact) = rigid.solver_contacts.first() else { return };
+        // Contact points are world-space inside the hook.
+        let point = contact.anchor1;
+        let slide = linvel + angvel.cross(point - com);
+        *rigid.friction = if slide.dot(heading) > 0.0 { self.forward } else { self.backward };
+    }
+}
+
+/// The central body's energy along the guides, tabulated: both CW + CCW pairs contracting
+/// axially, every diagonal equally (the guides and the cancelling twists keep them so).
+#[derive(Debug, Clone)]
+struct CentralCurve {
+    /// Body gap (pair length), m, decreasing from the rest length.
+    gap_m: Vec<f64>,
+    /// Elastic energy of both pairs at each gap, J (with stiffness 1 N·m/rad; it scales).
+    energy_j: Vec<f64>,
+}
+
+impl CentralCurve {
+    fn new(cw: &ModuleGeometry, ccw: &ModuleGeometry) -> Result<Self> {
+        let mut gap_m = Vec::new();
+        let mut energy_j = Vec::new();
+        let (mut s_cw, mut s_ccw) = (cw.rest_shape(), ccw.rest_shape());
+        let (m_cw, m_ccw) = (ElasticModel::new(cw), ElasticModel::new(ccw));
+        let b_ini = cw.diagonal_rest_lengths()[0];
+        let fold = cw.fold_limit() * b_ini;
+        let n = 200;
+        for j in 0..=n {
+            let b = b_ini - (b_ini - fold) * j as f64 / n as f64 * 0.98;
+            let d = [b; 3];
+            let (Some(a), Some(c)) = (m_cw.load(cw, &[1.0; 3], &d, &s_cw), m_ccw.load(ccw, &[1.0; 3], &d, &s_ccw))
+            else {
+                break;
+            };
+            s_cw = a.shape;
+            s_ccw = c.shape;
+            gap_m.push(a.shape.pose.translation.norm() + c.shape.pose.translation.norm() + cw.plate_offset() * 2.0);
+            energy_j.push(2.0 * (a.energy_j + c.energy_j));
+        }
+        if gap_m.len() < 10 {
+            return Err(invalid("the central body's modules have no axial collapse"));
+        }
+        Ok(CentralCurve { gap_m, energy_j })
+    }
+
+    fn rest(&self) -> f64 {
+        self.gap_m[0]
+    }
+
+    fn shortest(&self) -> f64 {
+        *self.gap_m.last().unwrap_or(&0.0)
+    }
+
+    /// Push apart (N, positive extends) and its slope magnitude (N/m) at `gap`, per unit
+    /// stiffness.
+    fn force(&self, gap: f64) -> (f64, f64) {
+        let g = &self.gap_m;
+        let i = match g.iter().position(|x| *x < gap) {
+            Some(0) => return (0.0, 0.0),
+            Some(i) => i,
+            None => g.len() - 1,
+        };
+        let slope = |a: usize| -(self.energy_j[a] - self.energy_j[a - 1]) / (g[a] - g[a - 1]);
+        // dE/d(gap) is negative while contracted; the push is -dE/dgap.
+        let f = slope(i);
+        let curv = if i >= 2 { ((slope(i) - slope(i - 1)) / (g[i] - g[i - 1])).abs() } else { 0.0 };
+        (-f, curv)
+    }
+}
+
+/// The central body's state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CentralState {
+    /// Gap between front and rear body, m.
+    pub gap_m: f64,
+    /// Its rate, m/s.
+    pub gap_speed_m_s: f64,
+    /// Fifth tendon tension, N.
+    pub tension_n: f64,
+    /// Commanded tendon displacement, m.
+    pub command_m: f64,
+    /// Soft (elastic) or rigid (locked at its gap).
+    pub soft: bool,
+}
+
+/// The robot in its world.
+pub struct Robot {
+    file: RobotFile,
+    world: PhysicsWorld,
+    front: RigidBodyHandle,
+    rear: RigidBodyHandle,
+    guide: ImpulseJointHandle,
+    curve: CentralCurve,
+    central: CentralState,
+    central_lock: Option<f64>,
+    central_work_j: f64,
+    legs: Vec<Chain>,
+    hooks: FootFriction,
+    substeps: usize,
+    steps: u64,
+    walls: bool,
+}
+
+impl std::fmt::Debug for Robot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Robot").field("steps", &self.steps).field("walls", &self.walls).finish_non_exhaustive()
+    }
+}
+
+/// A leg's mount: where module 1's base frame sits in its body's frame (z pointing down
+/// the leg).
+fn leg_mount(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
+    Pose::from_parts(Vector::new(x, y, z), DQuat::from_rotation_z(yaw) * DQuat::from_rotation_x(std::f64::consts::PI))
+}
+
+use rapier3d_f64::glamx::DQuat;
+
+impl Robot {
+    /// Builds the robot standing on straight legs (every SVJ rigid-straight) just above
+    /// the ground, with walls for inching if `walls`, and the legs turned by `leg_yaw_rad`
+    /// (per leg, about the vertical; chosen by the gait layout).
+    pub fn new(file: RobotFile, walls: bool, leg_yaw_rad: [f64; 4]) -> Result<Self> {
+        file.validate()?;
+        let solver = SolverSettings::default();
+        let mut world = new_world(true, &solver);
+        let b = &file.body;
+        let (hx, hy, hz) = (0.5e-3 * b.length_mm, 0.5e-3 * b.width_mm, 0.5e-3 * b.height_mm);
+        let leg_modules = alternating_stack(MODULES_PER_LEG, file.legs.tube_stiffness_nm_per_rad)?;
+        let pair = alternating_stack(2, file.legs.tube_stiffness_nm_per_rad)?;
+        let curve = CentralCurve::new(&pair[0], &pair[1])?;
+        let gap = curve.rest();
+        let leg_length: f64 =
+            leg_modules.iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
+        let z = leg_length + hz + 0.002;
+        let body_groups = InteractionGroups::new(PLATES, PLATES | WORLD, InteractionTestMode::And);
+        let friction = file.contact.friction;
+        let make_body = |world: &mut PhysicsWorld, x: f64, mass: f64| {
+            let h = world.insert_body(RigidBodyBuilder::dynamic().translation(Vector::new(x, 0.0, z)).can_sleep(false));
+            let c =
+                ColliderBuilder::cuboid(hx, hy, hz).mass(mass).collision_groups(body_groups).friction(friction).build();
+            world.insert_collider(c, Some(h));
+            h
+        };
+        let front = make_body(&mut world, 0.0, b.front_mass_kg);
+        let rear_x = -(2.0 * hx + gap);
+        let rear = make_body(&mut world, rear_x, b.rear_mass_kg);
+        // The guides: the rear body slides along the front body's x axis, the gap its
+        // coordinate (measured along -x from the front body's back face).
+        let guide = PrismaticJointBuilder::new(-Vector::X)
+            .local_anchor1(Vector::new(-hx, 0.0, 0.0))
+            .local_anchor2(Vector::new(hx, 0.0, 0.0))
+            .limits([curve.shortest(), gap])
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(gap, 0.0, 0.0)
+            .contacts_enabled(false);
+        let guide = world.insert_impulse_joint(front, rear, guide.build());
+
+        let ground = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Z))
+            .collision_groups(InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And))
+            .friction(friction)
+            .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+            .build();
+        let fixed = world.insert_body(RigidBodyBuilder::fixed());
+        world.insert_collider(ground, Some(fixed));
+        if walls {
+            let half = 0.5e-3 * file.contact.wall_gap_mm;
+            for side in [1.0, -1.0] {
+                let c = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::new(0.0, -side, 0.0)))
+                    .translation(Vector::new(0.0, side * half, 0.0))
+                    .collision_groups(InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And))
+                    .friction(friction)
+                    .build();
+                world.insert_collider(c, Some(fixed));
+            }
+        }
+
+        let l = &file.legs;
+        let mass = ModuleMass { plate_mass_kg: l.plate_mass_kg, link_mass_kg: l.link_mass_kg };
+        let spec = ChainSpec {
+            modules: leg_modules,
+            masses: vec![mass; MODULES_PER_LEG],
+            routing: Routing::Central,
+            tendon: TendonDrive { max_tension_n: MAX_TENSION_N, ..TendonDrive::default() },
+            joint_damping_n_s_per_m: 2.0,
+            friction,
+            link_radius_m: reconf_origami::collision::DEFAULT_LINK_RADIUS,
+            link_contacts: true,
+        };
+        let mut legs = Vec::with_capacity(4);
+        for (i, yaw) in leg_yaw_rad.iter().enumerate() {
+            let (parent, side) = match i {
+                0 => (front, 1.0),
+                1 => (front, -1.0),
+                2 => (rear, 1.0),
+                _ => (rear, -1.0),
+            };
+            let mount = leg_mount(0.0, side * hy, -hz, *yaw);
+            let mut chain = Chain::new(&mut world, parent, mount, spec.clone())?;
+            chain.set_stiffness(&[l.soft_stiffness_nm_per_rad; 3 * MODULES_PER_LEG])?;
+            for m in 0..MODULES_PER_LEG {
+                for j in 0..3 {
+                    let b_ini = spec.modules[m].diagonal_rest_lengths()[j];
+                    chain.lock_at(m, j, b_ini)?;
+                }
+            }
+            legs.push(chain);
+        }
+        let feet = [0, 1, 2, 3].map(|i| *legs[i].plates().last().unwrap_or(&RigidBodyHandle::invalid()));
+        let hooks = FootFriction {
+            feet,
+            front,
+            forward: file.contact.foot_friction_forward,
+            backward: file.contact.foot_friction_backward,
+        };
+        let mut robot = Robot {
+            central: CentralState { gap_m: gap, soft: false, ..CentralState::default() },
+            central_lock: Some(gap),
+            central_work_j: 0.0,
+            file,
+            world,
+            front,
+            rear,
+            guide,
+            curve,
+            legs,
+            hooks,
+            substeps: solver.substeps,
+            steps: 0,
+            walls,
+        };
+        robot.refresh(0.0);
+        Ok(robot)
+    }
+
+    /// The robot file it was built from.
+    pub fn file(&self) -> &RobotFile {
+        &self.file
+    }
+
+    /// The legs (FL, FR, RL, RR).
+    pub fn legs(&self) -> &[Chain] {
+        &self.legs
+    }
+
+    /// The rapier world (for drawing and recording).
+    pub fn world(&self) -> &PhysicsWorld {
+        &self.world
+    }
+
+    /// Front and rear body handles.
+    pub fn bodies(&self) -> (RigidBodyHandle, RigidBodyHandle) {
+        (self.front, self.rear)
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.steps as f64 * PHYSICS_DT_S
+    }
+
+    /// The central body's state.
+    pub fn central(&self) -> CentralState {
+        self.central
+    }
+
+    /// The shortest gap the central body reaches, and its rest gap, m.
+    pub fn central_range_m(&self) -> (f64, f64) {
+        (self.curve.shortest(), self.curve.rest())
+    }
+
+    /// Makes SVJ `joint` of module `module` of leg `leg` soft or rigid at its present length.
+    pub fn set_leg_svj(&mut self, leg: usize, module: usize, joint: usize, soft: bool) -> Result<()> {
+        let chain = self.legs.get_mut(leg).ok_or_else(|| invalid(format!("no leg {leg}")))?;
+        chain.set_rigid(module, joint, !soft)?;
+        Ok(())
+    }
+
+    /// Makes the central body's SVJs soft or rigid at the present gap.
+    pub fn set_central_soft(&mut self, soft: bool) {
+        self.central.soft = soft;
+        self.central_lock = (!soft).then_some(self.central.gap_m);
+    }
+
+    /// Tendon displacement commands (m): the four legs' central tendons and the fifth
+    /// (central body) tendon.
+    pub fn set_commands(&mut self, legs_m: [f64; 4], central_m: f64) -> Result<()> {
+        for (chain, d) in self.legs.iter_mut().zip(legs_m) {
+            let limit = chain.command_limit()[0];
+            chain.set_command([d.clamp(0.0, limit), 0.0, 0.0])?;
+        }
+        let (lo, hi) = self.central_range_m();
+        if !central_m.is_finite() || central_m < 0.0 {
+            return Err(invalid(format!("central tendon displacement {central_m} m must be >= 0")));
+        }
+        self.central.command_m = central_m.min(hi - lo);
+        Ok(())
+    }
+
+    /// Mechanical work of all five winches since the start, J.
+    pub fn motor_work_j(&self) -> f64 {
+        self.legs.iter().map(Chain::winch_work_j).sum::<f64>() + self.central_work_j
+    }
+
+    /// Pose of the front body: position (m) and heading (rad about z).
+    pub fn heading(&self) -> (Vector3<f64>, f64) {
+        let Some(b) = self.world.bodies.get(self.front) else { return (Vector3::zeros(), 0.0) };
+        let p = npose(b.position());
+        let x = p.rotation.column(0);
+        (p.translation, x[1].atan2(x[0]))
+    }
+
+    /// Centre of mass of the whole robot, m.
+    pub fn centre_of_mass(&self) -> Vector3<f64> {
+        let mut m = 0.0;
+        let mut c = Vector3::zeros();
+        for (_, b) in self.world.bodies.iter() {
+            if b.is_dynamic() {
+                let com = b.center_of_mass();
+                m += b.mass();
+                c += b.mass() * Vector3::new(com.x, com.y, com.z);
+            }
+        }
+        if m > 0.0 { c / m } else { c }
+    }
+
+    /// Lowest point of any plate body's origin (a foot or plate through the ground shows
+    /// here), m.
+    pub fn lowest_plate_z_m(&self) -> f64 {
+        self.legs
+            .iter()
+            .flat_map(|c| c.plates().iter())
+            .filter_map(|h| self.world.bodies.get(*h))
+            .map(|b| b.position().translation.z)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// True while every body moves slower than `speed_m_s`.
+    pub fn is_still(&self, speed_m_s: f64) -> bool {
+        self.world.bodies.iter().all(|(_, b)| !b.is_dynamic() || b.linvel().length() < speed_m_s)
+    }
+
+    fn refresh(&mut self, dt: f64) {
+        let (front, rear) = (self.world.bodies.get(self.front), self.world.bodies.get(self.rear));
+        if let (Some(f), Some(r)) = (front, rear) {
+            let hx = 0.5e-3 * self.file.body.length_mm;
+            let back_face = f.position().transform_point(Vector::new(-hx, 0.0, 0.0));
+            let front_face = r.position().transform_point(Vector::new(hx, 0.0, 0.0));
+            let axis = f.position().rotation * -Vector::X;
+            let gap = (front_face - back_face).dot(axis);
+            if dt > 0.0 {
+                self.central.gap_speed_m_s = (gap - self.central.gap_m) / dt;
+            }
+            self.central.gap_m = gap;
+        }
+        let t = self.time_s();
+        for chain in &mut self.legs {
+            chain.refresh(&self.world, dt, t);
+        }
+    }
+
+    /// One physics step of 0.01 s.
+    pub fn step(&mut self) -> Result<()> {
+        let dt = PHYSICS_DT_S;
+        for chain in &mut self.legs {
+            chain.prepare(&mut self.world, dt);
+        }
+        // The fifth tendon and the central body's elasticity, as the guide's motor
+        // re-linearised every step (the same implicit treatment as the diagonals).
+        let c = &mut self.central;
+        let (lo, hi) = (self.curve.shortest(), self.curve.rest());
+        let target_len = hi - c.command_m;
+        let stretch = c.gap_m - target_len;
+        let tension = if stretch > 0.0 { (CENTRAL_LINE_N_PER_M * stretch).min(MAX_TENSION_N) } else { 0.0 };
+        c.tension_n = tension;
+        self.central_work_j += (tension * -c.gap_speed_m_s).max(0.0) * dt;
+        let k_soft = self.file.central.soft_stiffness_nm_per_rad;
+        let (push, curv) = self.curve.force(c.gap_m);
+        let (target, stiff, damp, max_force) = if let Some(lock) = self.central_lock {
+            (lock, CENTRAL_LOCK_N_PER_M, 50.0, f64::MAX)
+        } else {
+            let net = k_soft * push - tension;
+            let stiff = (k_soft * curv + if stretch > -1e-3 { CENTRAL_LINE_N_PER_M } else { 0.0 }).max(10.0);
+            ((c.gap_m + net / stiff).clamp(lo, hi), stiff, 5.0, f64::MAX)
+        };
+        if let Some(j) = self.world.impulse_joints.get_mut(self.guide, false) {
+            j.data.set_motor(JointAxis::LinX, target, 0.0, stiff, damp);
+            j.data.set_motor_max_force(JointAxis::LinX, max_force);
+        }
+        let load = self.legs.iter().map(|c| c.load(DRIFT_REFINE_M, SPEED_REFINE_M_S)).fold(0.0, f64::max);
+        refine_substeps(&mut self.world, self.substeps, load);
+        self.world.step_with_events(&self.hooks, &());
+        self.steps += 1;
+        self.refresh(dt);
+        for (i, chain) in self.legs.iter().enumerate() {
+            chain.check(self.steps).map_err(|e| RobotError::Unstable { leg: LEG_NAMES[i], source: e })?;
+        }
+        let (p, _) = self.heading();
+        if !p.iter().all(|x| x.is_finite()) || p.norm() > 1e3 {
+            return Err(invalid("the robot's body left the world (non-finite or > 1 km)"));
+        }
+        Ok(())
+    }
+}

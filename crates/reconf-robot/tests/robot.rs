@@ -1,0 +1,81 @@
+//! The robot in the simulation: the file's checks, the layout found on the kinematic model,
+//! and short gait runs through the controller without instability or a plate through the
+//! ground.
+
+use reconf_protocol::Gait;
+use reconf_robot::gait::{GaitSettings, default_displacement_m, default_speed_m_s};
+use reconf_robot::{GaitRun, Layout, RobotError, RobotFile, run_gait};
+
+#[test]
+fn the_robot_file_refuses_bad_values_and_unknown_keys_by_name() {
+    let e = RobotFile::from_toml("[legs]\nsoft_stiffness_nm_per_rad = -1\n").expect_err("negative stiffness");
+    assert!(e.to_string().contains("legs.soft_stiffness_nm_per_rad"), "{e}");
+    let e = RobotFile::from_toml("[body]\nmass = 1\n").expect_err("unknown key");
+    assert!(e.to_string().contains("mass"), "{e}");
+    let file = RobotFile::default();
+    let back = RobotFile::from_toml(&file.to_toml()).expect("round trip");
+    assert_eq!(back, file);
+}
+
+#[test]
+fn the_layout_bends_module_1_outward_by_the_asked_angle() {
+    let file = RobotFile::default();
+    let settings = GaitSettings {
+        walk_displacement_m: default_displacement_m(Gait::Walk),
+        crawl_displacement_m: default_displacement_m(Gait::Crawl),
+    };
+    let layout = Layout::new(&file, &settings).expect("layout");
+    // Module 1 bends by 90 deg within its reach with two soft SVJs (about 17 mm of tendon).
+    assert!((0.010..0.025).contains(&layout.bend_displacement_m), "{}", layout.bend_displacement_m);
+    // Left and right legs are turned half a turn apart.
+    let turn = (layout.leg_yaw_rad[0] - layout.leg_yaw_rad[1]).rem_euclid(std::f64::consts::TAU);
+    assert!((turn - std::f64::consts::PI).abs() < 1e-9);
+    for pair in layout.crawl_pair {
+        assert_ne!(pair[0], pair[1]);
+    }
+}
+
+fn check_run(gait: Gait, cycles: u16) {
+    let file = RobotFile::default();
+    let run =
+        GaitRun { gait, cycles, speed_m_s: default_speed_m_s(gait), displacement_m: default_displacement_m(gait) };
+    let (report, runner) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{gait:?}: {e}"));
+    assert_eq!(report.cycles.len(), usize::from(cycles));
+    let cycle = f64::from(reconf_control::sequencer::cycle_s(gait));
+    for c in &report.cycles {
+        assert!((c.cycle_s - cycle).abs() < 0.011, "{gait:?}: cycle {} s", c.cycle_s);
+        for v in [c.distance_mm, c.speed_mm_s, c.lateral_drift_mm, c.heading_change_deg] {
+            assert!(v.is_finite());
+        }
+        assert!(c.motor_energy_j > 0.0, "{gait:?}: the motors pulled");
+        assert!(c.heater_energy_j > 0.0, "{gait:?}: the gait joints were held soft");
+    }
+    // No plate through the ground (a plate body's origin is its top surface).
+    assert!(report.lowest_plate_mm > -1.0, "{gait:?}: lowest plate {} mm", report.lowest_plate_mm);
+    assert!(report.setup_s > 20.0, "{gait:?}: the set-up waits for the joints to soften");
+    assert!(runner.robot().time_s() > report.overall.cycle_s);
+}
+
+#[test]
+fn walking_runs_through_the_controller_without_instability() {
+    check_run(Gait::Walk, 2);
+}
+
+#[test]
+fn crawling_runs_through_the_controller_without_instability() {
+    check_run(Gait::Crawl, 2);
+}
+
+#[test]
+fn bad_gait_settings_are_refused() {
+    let file = RobotFile::default();
+    let run = GaitRun { gait: Gait::Walk, cycles: 0, speed_m_s: 0.0186, displacement_m: 0.005 };
+    assert!(matches!(run_gait(&file, &run), Err(RobotError::Invalid(_))));
+    let run = GaitRun { gait: Gait::Walk, cycles: 1, speed_m_s: 0.5, displacement_m: 0.005 };
+    assert!(matches!(run_gait(&file, &run), Err(RobotError::Invalid(_))));
+}
+
+#[test]
+fn inching_runs_between_the_walls_without_instability() {
+    check_run(Gait::Inch, 1);
+}
