@@ -16,6 +16,7 @@ mod output;
 mod plot;
 mod progress;
 mod recording;
+mod robot;
 mod simulate;
 
 use std::process::ExitCode;
@@ -69,6 +70,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Origami stack: stiffnesses and a tendon path reaching a goal clear of obstacles (design by optimisation).
     DesignReach(design::DesignArgs),
+    /// Quadruped (section 2.4): a walking, crawling or inching gait in the physics simulation, run by the controller's sequencers.
+    SimulateRobot(robot::RobotArgs),
     // -- command variants: recordings --
     /// Recordings (MCAP): info, export a topic as CSV, recover a truncated file.
     Mcap(recording::McapArgs),
@@ -93,6 +96,7 @@ fn main() -> ExitCode {
         Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
         Command::Simulate(args) => simulate::simulate(args),
         Command::DesignReach(args) => design::design_reach(args),
+        Command::SimulateRobot(args) => robot::simulate_robot(args),
         // -- dispatch: recordings --
         Command::Mcap(args) => recording::run(args),
         // -- dispatch: hardware --

@@ -3,7 +3,7 @@
 
 use reconf_protocol::Gait;
 use reconf_robot::gait::{default_displacement_m, default_speed_m_s};
-use reconf_robot::{GaitRun, RobotFile, run_gait};
+use reconf_robot::{GaitRun, Robot, RobotFile, run_gait_observed};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -27,21 +27,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map_or(default_displacement_m(gait), |d| d * 1e-3),
     };
     let t = std::time::Instant::now();
-    let (report, runner) = run_gait(&file, &run)?;
+    let mut frames = Vec::new();
+    let (report, runner) = run_gait_observed(&file, &run, &mut |stage, robot| frames.push(skeleton(stage, robot)))?;
+    if let Ok(path) = std::env::var("SKELETON") {
+        std::fs::write(path, serde_json::Value::Array(frames).to_string())?;
+    }
     eprintln!("wall {:.2} s, simulated {:.1} s", t.elapsed().as_secs_f64(), runner.robot().time_s());
     if std::env::var_os("TRACE").is_some() {
-        for s in runner.samples.iter().step_by(3) {
+        for s in &runner.samples {
             eprintln!(
-                "t {:7.2}  com ({:7.1} {:7.1} {:6.1}) mm  heading {:6.1} deg  tendons {:?} mm",
+                "t {:7.2}  com ({:7.1} {:7.1} {:6.1}) mm  heading {:6.1} deg  tendons {:?} mm  feet {:?} mm",
                 s.t_s,
                 s.com_m[0] * 1e3,
                 s.com_m[1] * 1e3,
                 s.com_m[2] * 1e3,
                 s.heading_rad.to_degrees(),
-                s.tendons_m.map(|d| (d * 1e4).round() / 10.0)
+                s.tendons_m.map(|d| (d * 1e4).round() / 10.0),
+                s.feet_m.map(|f| f.map(|x| (x * 1e3).round()))
             );
         }
     }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
+}
+
+/// The robot's pose: per leg the mount and each plate's origin, and the two bodies (m).
+fn skeleton(stage: &str, robot: &Robot) -> serde_json::Value {
+    let world = robot.world();
+    let at = |h| {
+        world.bodies.get(h).map(|b: &rapier3d_f64::prelude::RigidBody| {
+            let t = b.position().translation;
+            [t.x, t.y, t.z]
+        })
+    };
+    let legs: Vec<Vec<[f64; 3]>> = robot
+        .legs()
+        .iter()
+        .map(|c| {
+            let (parent, mount) = c.mount();
+            let base = world.bodies.get(parent).map(|b| (*b.position() * mount).translation);
+            base.map(|t| [t.x, t.y, t.z]).into_iter().chain(c.plates().iter().filter_map(|h| at(*h))).collect()
+        })
+        .collect();
+    let (f, r) = robot.bodies();
+    serde_json::json!({"stage": stage, "t": robot.time_s(), "legs": legs, "front": at(f), "rear": at(r)})
 }

@@ -57,10 +57,15 @@ pub struct LegSpec {
     /// Mass of one link, kg (assumed).
     pub link_mass_kg: f64,
     /// Stiffness of a soft SVJ of the robot (two short links joined by the silicone tube,
-    /// section 2.4.2), N·m/rad (assumed; calibrated once for all gaits, see the docs).
+    /// section 2.4.2), N·m/rad (assumed: at 0.02 a leg with one soft joint in module 2 cannot
+    /// carry its quarter of the robot and the walk topples; 0.1 stands and still lets 200 N
+    /// of tendon collapse module 1 from straight).
     pub soft_stiffness_nm_per_rad: f64,
     /// Stiffness of the silicone tubes joining links and plates, N·m/rad (assumed).
     pub tube_stiffness_nm_per_rad: f64,
+    /// Largest tendon tension a motor holds, N (a micro metal gearmotor of the 3078 kind stalls
+    /// at about 1 N·m, 200 N on the 5 mm capstan; assumed).
+    pub max_tension_n: f64,
     /// How far the walking set-up collapses module 1 (tendon displacement), mm.
     pub walk_collapse_mm: f64,
     /// How far the crawling and inching set-up bends module 1, deg (the thesis: 90).
@@ -72,8 +77,9 @@ impl Default for LegSpec {
         LegSpec {
             plate_mass_kg: 0.008,
             link_mass_kg: 0.002,
-            soft_stiffness_nm_per_rad: 0.02,
+            soft_stiffness_nm_per_rad: 0.1,
             tube_stiffness_nm_per_rad: 0.002,
+            max_tension_n: 200.0,
             walk_collapse_mm: 25.0,
             bend_deg: 90.0,
         }
@@ -186,6 +192,7 @@ impl RobotFile {
         check("legs.link_mass_kg (kg)", l.link_mass_kg, 0.0, 1.0)?;
         check("legs.soft_stiffness_nm_per_rad (N·m/rad)", l.soft_stiffness_nm_per_rad, 1e-4, 2.5)?;
         check("legs.tube_stiffness_nm_per_rad (N·m/rad)", l.tube_stiffness_nm_per_rad, 0.0, 1.0)?;
+        check("legs.max_tension_n (N)", l.max_tension_n, 1.0, 2000.0)?;
         check("legs.walk_collapse_mm (mm)", l.walk_collapse_mm, 1.0, 29.0)?;
         check("legs.bend_deg (deg)", l.bend_deg, 10.0, 100.0)?;
         let c = &self.central;

@@ -10,14 +10,13 @@
 
 use reconf_control::sim::SimMotor;
 use reconf_control::{Controller, ControllerConfig, Instant};
-use reconf_origami::geometry::alternating_stack;
 use reconf_origami::{CentralTendonSolver, ModuleGeometry, SvjStates};
 use reconf_protocol::{Board, Command, Gait, HeaterMode, N_HEATERS, N_MOTORS, Request};
 use serde::Serialize;
 
 use crate::error::{Result, RobotError, invalid};
 use crate::file::RobotFile;
-use crate::robot::{MODULES_PER_LEG, Robot};
+use crate::robot::{Robot, leg_modules};
 
 /// The thesis's motor speeds (section 2.4.3), m/s; inching has none printed.
 pub fn default_speed_m_s(gait: Gait) -> f64 {
@@ -82,67 +81,76 @@ fn leg_rotation(yaw: f64) -> nalgebra::Rotation3<f64> {
 impl Layout {
     /// Works the layout out on the kinematic model (central tendon, binary SVJs).
     pub fn new(file: &RobotFile, speeds: &GaitSettings) -> Result<Self> {
-        let modules = alternating_stack(MODULES_PER_LEG, file.legs.tube_stiffness_nm_per_rad)?;
-        let (m1, m2) = (&modules[0], &modules[1]);
-        // Module 1 bent by the file's angle with SVJs 0 and 1 soft.
-        let bend_pair = [0, 1];
-        let target = file.legs.bend_deg.to_radians();
-        let mut bend = None;
-        let mut d = 0.0;
-        while d < 0.03 {
-            d += 0.0002;
-            let Ok(t) = solve_top(m1, [true, true, false], d) else { break };
-            if t.rotation[(2, 2)].clamp(-1.0, 1.0).acos() >= target {
-                bend = Some((d, t));
-                break;
-            }
-        }
-        let (bend_displacement_m, t1) =
-            bend.ok_or_else(|| invalid(format!("module 1 cannot bend by {} deg", file.legs.bend_deg)))?;
-        let axis = t1.rotation * nalgebra::Vector3::z();
-        let psi = axis.y.atan2(axis.x);
-        // Leg-frame (a, b, c) maps to Rz(yaw) (a, -b, -c): the bent leg's direction at
-        // angle yaw - psi, which must point outward (+y left, -y right).
-        let half_pi = std::f64::consts::FRAC_PI_2;
-        let leg_yaw_rad = [half_pi + psi, -half_pi + psi, half_pi + psi, -half_pi + psi];
-        let rest34: f64 = modules[2..].iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
-        let tip_move = |pose: &reconf_origami::Pose| -> nalgebra::Vector3<f64> {
-            pose.rotation * nalgebra::Vector3::new(0.0, 0.0, rest34) + pose.translation
+        let mut layout = Layout {
+            leg_yaw_rad: [0.0; 4],
+            bend_pair: [0, 1],
+            bend_displacement_m: 0.0,
+            crawl_pair: [[0, 1]; 4],
+            walk_joint: [0; 4],
         };
-        let rest2 = reconf_origami::chain::compose_chain(std::slice::from_ref(m2), &[m2.rest_shape()])[0].top_in_base;
-        let mut crawl_pair = [[0, 1]; 4];
-        for (leg, pair) in crawl_pair.iter_mut().enumerate() {
-            let r = leg_rotation(leg_yaw_rad[leg]) * t1.rotation;
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        for leg in 0..4 {
+            let modules = leg_modules(leg, file.legs.tube_stiffness_nm_per_rad)?;
+            let (m1, m2) = (&modules[0], &modules[1]);
+            // Module 1 bent by the file's angle with SVJs 0 and 1 soft.
+            let target = file.legs.bend_deg.to_radians();
+            let mut bend = None;
+            let mut d = 0.0;
+            while d < 0.03 {
+                d += 0.0002;
+                let Ok(t) = solve_top(m1, [true, true, false], d) else { break };
+                if t.rotation[(2, 2)].clamp(-1.0, 1.0).acos() >= target {
+                    bend = Some((d, t));
+                    break;
+                }
+            }
+            let (bend_m, t1) =
+                bend.ok_or_else(|| invalid(format!("module 1 cannot bend by {} deg", file.legs.bend_deg)))?;
+            layout.bend_displacement_m = layout.bend_displacement_m.max(bend_m);
+            let axis = t1.rotation * nalgebra::Vector3::z();
+            let psi = axis.y.atan2(axis.x);
+            // Leg-frame (a, b, c) maps to Rz(yaw) (a, -b, -c): the bent leg's direction is at
+            // angle yaw - psi, which must point outward (+y left, -y right).
+            let yaw = if leg.is_multiple_of(2) { half_pi + psi } else { -half_pi + psi };
+            layout.leg_yaw_rad[leg] = yaw;
+            let rest34: f64 =
+                modules[2..].iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
+            let tip = |pose: &reconf_origami::Pose| -> nalgebra::Vector3<f64> {
+                pose.rotation * nalgebra::Vector3::new(0.0, 0.0, rest34) + pose.translation
+            };
+            let rest2 =
+                reconf_origami::chain::compose_chain(std::slice::from_ref(m2), &[m2.rest_shape()])[0].top_in_base;
+            // Crawling: module 2's pair whose bend moves the foot down and back the most.
+            let r = leg_rotation(yaw) * t1.rotation;
             let mut best = f64::NEG_INFINITY;
             for rigid in 0..3 {
                 let soft = [rigid != 0, rigid != 1, rigid != 2];
                 let Ok(t2) = solve_top(m2, soft, speeds.crawl_displacement_m) else { continue };
-                let delta = r * (tip_move(&t2) - tip_move(&rest2));
+                let delta = r * (tip(&t2) - tip(&rest2));
                 let score = -delta.x - delta.z;
                 if score > best {
                     best = score;
                     let p: Vec<usize> = (0..3).filter(|j| *j != rigid).collect();
-                    *pair = [p[0], p[1]];
+                    layout.crawl_pair[leg] = [p[0], p[1]];
                 }
             }
-        }
-        let t1c = solve_top(m1, [true; 3], file.legs.walk_collapse_mm * 1e-3)?;
-        let mut walk_joint = [0; 4];
-        for (leg, joint) in walk_joint.iter_mut().enumerate() {
-            let r = leg_rotation(leg_yaw_rad[leg]) * t1c.rotation;
+            // Walking: module 2's joint whose slant moves the foot forward the most, with
+            // module 1 collapsed.
+            let t1c = solve_top(m1, [true; 3], file.legs.walk_collapse_mm * 1e-3)?;
+            let r = leg_rotation(yaw) * t1c.rotation;
             let mut best = f64::NEG_INFINITY;
             for j in 0..3 {
                 let mut soft = [false; 3];
                 soft[j] = true;
                 let Ok(t2) = solve_top(m2, soft, speeds.walk_displacement_m) else { continue };
-                let delta = r * (tip_move(&t2) - tip_move(&rest2));
+                let delta = r * (tip(&t2) - tip(&rest2));
                 if delta.x > best {
                     best = delta.x;
-                    *joint = j;
+                    layout.walk_joint[leg] = j;
                 }
             }
         }
-        Ok(Layout { leg_yaw_rad, bend_pair, bend_displacement_m, crawl_pair, walk_joint })
+        Ok(layout)
     }
 }
 
@@ -213,8 +221,10 @@ pub struct Sample {
     pub com_m: [f64; 3],
     /// Heading, rad.
     pub heading_rad: f64,
-    /// Leg tendon displacements (commanded by the motors), m.
+    /// Tendon displacements (the motors' windings: FL, FR, RL, RR, body), m.
     pub tendons_m: [f64; 5],
+    /// The feet (module 4's top plates), m.
+    pub feet_m: [[f64; 3]; 4],
 }
 
 /// The SVJs on each heater channel, as (leg, module, joint); channel 0 also softens the
@@ -369,6 +379,7 @@ impl Runner {
                     com_m: [c.x, c.y, c.z],
                     heading_rad,
                     tendons_m: core::array::from_fn(|i| self.winding_m(i)),
+                    feet_m: self.robot.feet_m(),
                 });
             }
         }
@@ -432,6 +443,16 @@ impl Runner {
 /// Runs a gait on the simulated robot: builds the robot for its layout, sequences the
 /// set-up, runs the controller's gait and reports each cycle.
 pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)> {
+    run_gait_observed(file, run, &mut |_, _| {})
+}
+
+/// [`run_gait`], calling `observe` with the stage's name and the robot after each set-up
+/// step and each cycle (for drawing and debugging).
+pub fn run_gait_observed(
+    file: &RobotFile,
+    run: &GaitRun,
+    observe: &mut dyn FnMut(&str, &Robot),
+) -> Result<(GaitReport, Runner)> {
     if run.cycles == 0 {
         return Err(invalid("cycles must be at least 1"));
     }
@@ -488,6 +509,7 @@ pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)>
     // Stand and settle on straight legs.
     r.wait_s(1.0)?;
     r.settle()?;
+    observe("stand", &r.robot);
     match run.gait {
         Gait::Walk => {
             // Collapse the central body, then module 1 of every leg, each left rigid.
@@ -496,15 +518,20 @@ pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)>
                 r.soften(CENTRAL_HEATER)?;
                 r.pull(&[4], contract, 0.01)?;
                 r.cool(CENTRAL_HEATER)?;
+                observe("central body contracted", &r.robot);
             }
             r.soften(SETUP_HEATER)?;
+            r.wait_s(0.5)?;
+            observe("module 1 soft", &r.robot);
             r.pull(&legs, file.legs.walk_collapse_mm * 1e-3, 0.01)?;
             r.cool(SETUP_HEATER)?;
+            observe("module 1 collapsed", &r.robot);
         }
         Gait::Crawl | Gait::Inch => {
             r.soften(SETUP_HEATER)?;
             r.pull(&legs, layout.bend_displacement_m, 0.005)?;
             r.cool(SETUP_HEATER)?;
+            observe("module 1 bent", &r.robot);
             if run.gait == Gait::Inch {
                 r.soften(CENTRAL_HEATER)?;
             }
@@ -518,6 +545,7 @@ pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)>
     }
     r.soften(GAIT_HEATER)?;
     r.settle()?;
+    observe("gait joints soft", &r.robot);
     let setup_s = r.time_s();
     r.send(Command::Gait {
         gait: run.gait,
@@ -535,6 +563,7 @@ pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)>
         let end = setup_s + f64::from(k + 1) * cycle_s;
         r.run_until("gait cycle", true, |r| r.time_s() >= end - 1e-9)?;
         let now = Snapshot::take(&r);
+        observe(&format!("cycle {}", k + 1), &r.robot);
         cycles.push(now.since(&last, &start));
         last = now;
     }

@@ -23,13 +23,14 @@ use crate::file::RobotFile;
 pub const MODULES_PER_LEG: usize = 4;
 /// The legs in motor-channel order: front left, front right, rear left, rear right.
 pub const LEG_NAMES: [&str; 4] = ["FL", "FR", "RL", "RR"];
+/// Natural frequency of contacts with the ground and walls, Hz (rapier's default is 60).
+const STATIC_CONTACT_HZ: f64 = 300.0;
+/// Natural frequency of contacts between moving parts, Hz (rapier's default is 30).
+const CONTACT_HZ: f64 = 150.0;
 /// Stiffness of the lock that holds a rigid central body, N/m.
 const CENTRAL_LOCK_N_PER_M: f64 = 1.0e6;
 /// Line stiffness of the fifth tendon, N/m (as the legs' default line).
 const CENTRAL_LINE_N_PER_M: f64 = 2.0e4;
-/// Tension limit of every motor in the robot, N (a 3078 micro gearmotor on a 5 mm capstan
-/// stalls at about 1 N·m / 0.005 m = 200 N; kept lower for the printed parts).
-const MAX_TENSION_N: f64 = 100.0;
 
 /// Where a foot-ground contact slides: the hook gives a foot the forward or the backward
 /// friction by the direction its contact point slides along the robot's heading.
@@ -158,6 +159,22 @@ impl std::fmt::Debug for Robot {
     }
 }
 
+/// The modules of leg `leg` from the body: CW, CCW, CW, CCW on the left legs and the mirror
+/// image (CCW first) on the right ones, so that the four legs' collapse twists cancel
+/// instead of turning the robot (the thesis does not say how its legs were assembled).
+pub fn leg_modules(leg: usize, tube_stiffness: f64) -> Result<Vec<ModuleGeometry>> {
+    use reconf_origami::{Chirality, ModuleGeometrySpec, TopFrame};
+    let left = leg.is_multiple_of(2);
+    (0..MODULES_PER_LEG)
+        .map(|m| {
+            let ch = if (m % 2 == 0) == left { Chirality::Cw } else { Chirality::Ccw };
+            let mut spec = ModuleGeometrySpec::table21(ch, TopFrame::default());
+            spec.tube_stiffness = tube_stiffness;
+            Ok(ModuleGeometry::try_new(&spec)?)
+        })
+        .collect()
+}
+
 /// A leg's mount: where module 1's base frame sits in its body's frame (z pointing down
 /// the leg).
 fn leg_mount(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
@@ -174,14 +191,17 @@ impl Robot {
         file.validate()?;
         let solver = SolverSettings::default();
         let mut world = new_world(true, &solver);
+        // Light plates carry the robot's weight: at rapier's default softness (60 Hz against
+        // the ground) a foot sinks by millimetres under it.
+        world.integration_parameters.static_contact_softness.natural_frequency = STATIC_CONTACT_HZ;
+        world.integration_parameters.contact_softness.natural_frequency = CONTACT_HZ;
         let b = &file.body;
         let (hx, hy, hz) = (0.5e-3 * b.length_mm, 0.5e-3 * b.width_mm, 0.5e-3 * b.height_mm);
-        let leg_modules = alternating_stack(MODULES_PER_LEG, file.legs.tube_stiffness_nm_per_rad)?;
+        let first_leg = leg_modules(0, file.legs.tube_stiffness_nm_per_rad)?;
         let pair = alternating_stack(2, file.legs.tube_stiffness_nm_per_rad)?;
         let curve = CentralCurve::new(&pair[0], &pair[1])?;
         let gap = curve.rest();
-        let leg_length: f64 =
-            leg_modules.iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
+        let leg_length: f64 = first_leg.iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
         let z = leg_length + hz + 0.002;
         let body_groups = InteractionGroups::new(PLATES, PLATES | WORLD, InteractionTestMode::And);
         let friction = file.contact.friction;
@@ -227,11 +247,11 @@ impl Robot {
 
         let l = &file.legs;
         let mass = ModuleMass { plate_mass_kg: l.plate_mass_kg, link_mass_kg: l.link_mass_kg };
-        let spec = ChainSpec {
-            modules: leg_modules,
+        let mut spec = ChainSpec {
+            modules: first_leg,
             masses: vec![mass; MODULES_PER_LEG],
             routing: Routing::Central,
-            tendon: TendonDrive { max_tension_n: MAX_TENSION_N, ..TendonDrive::default() },
+            tendon: TendonDrive { max_tension_n: file.legs.max_tension_n, ..TendonDrive::default() },
             joint_damping_n_s_per_m: 2.0,
             friction,
             link_radius_m: reconf_origami::collision::DEFAULT_LINK_RADIUS,
@@ -246,6 +266,7 @@ impl Robot {
                 _ => (rear, -1.0),
             };
             let mount = leg_mount(0.0, side * hy, -hz, *yaw);
+            spec.modules = leg_modules(i, file.legs.tube_stiffness_nm_per_rad)?;
             let mut chain = Chain::new(&mut world, parent, mount, spec.clone())?;
             chain.set_stiffness(&[l.soft_stiffness_nm_per_rad; 3 * MODULES_PER_LEG])?;
             for m in 0..MODULES_PER_LEG {
@@ -373,6 +394,14 @@ impl Robot {
         if m > 0.0 { c / m } else { c }
     }
 
+    /// The feet (each leg's last plate, its outer surface), m.
+    pub fn feet_m(&self) -> [[f64; 3]; 4] {
+        core::array::from_fn(|i| {
+            let end = self.legs[i].state().end_effector_m;
+            [end.x, end.y, end.z]
+        })
+    }
+
     /// Lowest point of any plate body's origin (a foot or plate through the ground shows
     /// here), m.
     pub fn lowest_plate_z_m(&self) -> f64 {
@@ -420,7 +449,8 @@ impl Robot {
         let (lo, hi) = (self.curve.shortest(), self.curve.rest());
         let target_len = hi - c.command_m;
         let stretch = c.gap_m - target_len;
-        let tension = if stretch > 0.0 { (CENTRAL_LINE_N_PER_M * stretch).min(MAX_TENSION_N) } else { 0.0 };
+        let tension =
+            if stretch > 0.0 { (CENTRAL_LINE_N_PER_M * stretch).min(self.file.legs.max_tension_n) } else { 0.0 };
         c.tension_n = tension;
         self.central_work_j += (tension * -c.gap_speed_m_s).max(0.0) * dt;
         let k_soft = self.file.central.soft_stiffness_nm_per_rad;

@@ -27,9 +27,11 @@ fn the_layout_bends_module_1_outward_by_the_asked_angle() {
     let layout = Layout::new(&file, &settings).expect("layout");
     // Module 1 bends by 90 deg within its reach with two soft SVJs (about 17 mm of tendon).
     assert!((0.010..0.025).contains(&layout.bend_displacement_m), "{}", layout.bend_displacement_m);
-    // Left and right legs are turned half a turn apart.
-    let turn = (layout.leg_yaw_rad[0] - layout.leg_yaw_rad[1]).rem_euclid(std::f64::consts::TAU);
-    assert!((turn - std::f64::consts::PI).abs() < 1e-9);
+    // Legs of one side are alike (front and rear); the right legs are the left ones' mirror
+    // image, so their turn differs.
+    assert_eq!(layout.leg_yaw_rad[0], layout.leg_yaw_rad[2]);
+    assert_eq!(layout.leg_yaw_rad[1], layout.leg_yaw_rad[3]);
+    assert_ne!(layout.leg_yaw_rad[0], layout.leg_yaw_rad[1]);
     for pair in layout.crawl_pair {
         assert_ne!(pair[0], pair[1]);
     }

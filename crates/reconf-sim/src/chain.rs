@@ -679,6 +679,13 @@ impl Chain {
             m.centre_distance_m =
                 (x.transform_point(gv(&f.centre_top)) - below.transform_point(gv(&f.centre_bottom))).length();
             central_length += m.centre_distance_m;
+            // A module whose three SVJs are all rigid keeps its shape, energy and lever arms
+            // (its locks ignore the elastic and tendon forces): nothing to re-evaluate.
+            if self.locked[k].iter().all(Option::is_some) && dt > 0.0 {
+                energy += m.energy_j;
+                below = x;
+                continue;
+            }
             // A diagonal a hair past its rope limit counts as straight, one pressed past its
             // fold stop as folded (the stop's force does the rest; below it some shapes
             // have no pose).

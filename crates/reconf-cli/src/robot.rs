@@ -1,0 +1,242 @@
+//! `simulate-robot`: the quadruped of section 2.4 in the physics simulation, driven by the
+//! controller's own gait sequencers. Millimetres, mm/s, degrees and joules at this edge.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use plotters::prelude::*;
+use reconf_protocol::Gait;
+use reconf_robot::gait::{Sample, default_displacement_m, default_speed_m_s};
+use reconf_robot::{CycleReport, GaitReport, GaitRun, RobotError, RobotFile, run_gait};
+use serde_json::json;
+
+use crate::output::{Format, invalid, print};
+
+/// Which gait (section 2.4.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GaitArg {
+    /// FR + RL and FL + RR swing in turn; module 1 collapsed, module 2's forward SVJ soft.
+    Walk,
+    /// All legs bend and release module 2; module 1 bent by 90 deg (robot lying flat).
+    Crawl,
+    /// Between two walls 450 mm apart: body and rear legs, then front legs and body release.
+    Inch,
+}
+
+/// `simulate-robot`: run a gait on the simulated quadruped and report each cycle.
+///
+/// The controller's code (arming, zeroing, heater leases, the gait sequencer) drives
+/// simulated gearmotors and heated joints; the set-up the thesis does by hand (contract the
+/// body, collapse or bend module 1, soften the gait's joints) runs first and is reported as
+/// `setup_s` (joints take 20 s to soften and minutes to cool; the physics waits meanwhile).
+#[derive(Debug, Clone, Args)]
+pub struct RobotArgs {
+    /// The gait.
+    #[arg(long, value_enum)]
+    pub gait: GaitArg,
+    /// Robot file (TOML: `[body]`, `[legs]`, `[central]`, `[contact]`, `[svj]`); defaults from
+    /// the thesis where it gives them, the rest stated in the docs.
+    #[arg(long, value_name = "FILE.toml")]
+    pub robot: Option<PathBuf>,
+    /// Gait cycles to run (1.8 s walking and crawling, 7.0 s inching).
+    #[arg(long, default_value_t = 3)]
+    pub cycles: u16,
+    /// Motor (tendon) speed, mm/s; default the thesis's (walk 18.6, crawl 42.3; inch 10,
+    /// not printed).
+    #[arg(long, value_name = "MM_S")]
+    pub motor_speed_mm_s: Option<f64>,
+    /// Tendon displacement of an actuated leg (and, inching, the body), mm; default walk 5,
+    /// crawl 12, inch 25 (the thesis does not print them).
+    #[arg(long, value_name = "MM")]
+    pub displacement_mm: Option<f64>,
+    /// Output format: per cycle and overall (table, csv) or `{"cycles", "overall", ...}` (json).
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Plot of the run (top view of the centre of mass and the feet, forward distance over time).
+    #[arg(long, value_name = "FILE.svg|png")]
+    pub plot: Option<PathBuf>,
+}
+
+fn gait_of(g: GaitArg) -> Gait {
+    match g {
+        GaitArg::Walk => Gait::Walk,
+        GaitArg::Crawl => Gait::Crawl,
+        GaitArg::Inch => Gait::Inch,
+    }
+}
+
+fn cycle_json(c: &CycleReport) -> serde_json::Value {
+    json!({
+        "distance_mm": c.distance_mm,
+        "speed_mm_s": c.speed_mm_s,
+        "cycle_s": c.cycle_s,
+        "lateral_drift_mm": c.lateral_drift_mm,
+        "heading_change_deg": c.heading_change_deg,
+        "motor_energy_j": c.motor_energy_j,
+        "heater_energy_j": c.heater_energy_j,
+    })
+}
+
+/// Runs the command.
+pub fn simulate_robot(args: RobotArgs) -> Result<()> {
+    if let Some(p) = &args.plot {
+        crate::plot::check_path(p)?;
+    }
+    let file = match &args.robot {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))
+                .map_err(|e| invalid(format!("{e:#}")))?;
+            RobotFile::from_toml(&text).map_err(|e| invalid(format!("{}: {e}", path.display())))?
+        }
+        None => RobotFile::default(),
+    };
+    let gait = gait_of(args.gait);
+    let speed_m_s = args.motor_speed_mm_s.map_or(default_speed_m_s(gait), |v| v * 1e-3);
+    let displacement_m = args.displacement_mm.map_or(default_displacement_m(gait), |v| v * 1e-3);
+    let run = GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m };
+    let (report, runner) = run_gait(&file, &run).map_err(|e| match e {
+        RobotError::Invalid(m) => invalid(m),
+        other => anyhow::Error::new(other),
+    })?;
+    if let Some(path) = &args.plot {
+        plot(path, &report, &runner.samples)?;
+    }
+    print(&render(&report, args.format, speed_m_s, displacement_m)?)
+}
+
+fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f64) -> Result<String> {
+    let mut out = String::new();
+    match format {
+        Format::Json => {
+            let doc = json!({
+                "gait": report.gait,
+                "motor_speed_mm_s": (speed_m_s * 1e6).round() / 1e3,
+                "displacement_mm": (displacement_m * 1e6).round() / 1e3,
+                "setup_s": report.setup_s,
+                "cycles": report.cycles.iter().map(cycle_json).collect::<Vec<_>>(),
+                "overall": cycle_json(&report.overall),
+                "lowest_plate_mm": report.lowest_plate_mm,
+                "layout": report.layout,
+            });
+            writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
+        }
+        Format::Csv => {
+            writeln!(
+                out,
+                "cycle,distance_mm,speed_mm_s,cycle_s,lateral_drift_mm,heading_change_deg,motor_energy_j,heater_energy_j"
+            )?;
+            let rows = report.cycles.iter().enumerate().map(|(k, c)| ((k + 1).to_string(), c));
+            for (name, c) in rows.chain(std::iter::once(("overall".to_string(), &report.overall))) {
+                writeln!(
+                    out,
+                    "{name},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4}",
+                    c.distance_mm,
+                    c.speed_mm_s,
+                    c.cycle_s,
+                    c.lateral_drift_mm,
+                    c.heading_change_deg,
+                    c.motor_energy_j,
+                    c.heater_energy_j
+                )?;
+            }
+        }
+        Format::Table => {
+            writeln!(
+                out,
+                "{} at {:.1} mm/s, {:.1} mm per pull; set-up {:.1} s (simulated)",
+                report.gait,
+                speed_m_s * 1e3,
+                displacement_m * 1e3,
+                report.setup_s
+            )?;
+            writeln!(
+                out,
+                "{:>8} {:>12} {:>11} {:>8} {:>14} {:>13} {:>10} {:>11}",
+                "cycle", "distance_mm", "speed_mm_s", "cycle_s", "lateral_mm", "heading_deg", "motor_J", "heater_J"
+            )?;
+            let rows = report.cycles.iter().enumerate().map(|(k, c)| ((k + 1).to_string(), c));
+            for (name, c) in rows.chain(std::iter::once(("overall".to_string(), &report.overall))) {
+                writeln!(
+                    out,
+                    "{name:>8} {:>12.2} {:>11.2} {:>8.2} {:>14.2} {:>13.2} {:>10.3} {:>11.3}",
+                    c.distance_mm,
+                    c.speed_mm_s,
+                    c.cycle_s,
+                    c.lateral_drift_mm,
+                    c.heading_change_deg,
+                    c.motor_energy_j,
+                    c.heater_energy_j
+                )?;
+            }
+            writeln!(out, "lowest plate during the gait: {:.2} mm above the ground", report.lowest_plate_mm)?;
+        }
+    }
+    Ok(out)
+}
+
+fn plot(path: &Path, report: &GaitReport, samples: &[Sample]) -> Result<()> {
+    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("plotting failed: {e}");
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1200, 500)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let (left, right) = root.split_horizontally(600);
+        let pts = || samples.iter().flat_map(|s| std::iter::once(s.com_m).chain(s.feet_m));
+        let span = |k: usize| {
+            let lo = pts().map(|p| p[k] * 1e3).fold(f64::INFINITY, f64::min);
+            let hi = pts().map(|p| p[k] * 1e3).fold(f64::NEG_INFINITY, f64::max);
+            let pad = ((hi - lo) * 0.05).max(5.0);
+            (lo - pad)..(hi + pad)
+        };
+        let mut chart = ChartBuilder::on(&left)
+            .caption(format!("{}: top view (centre of mass, feet)", report.gait), ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(span(0), span(1))
+            .map_err(|e| err(&e))?;
+        chart.configure_mesh().x_desc("x (mm)").y_desc("y (mm)").draw().map_err(|e| err(&e))?;
+        const COLOURS: [RGBColor; 4] = [BLUE, RED, GREEN, MAGENTA];
+        for (leg, c) in COLOURS.iter().enumerate() {
+            chart
+                .draw_series(LineSeries::new(
+                    samples.iter().map(|s| (s.feet_m[leg][0] * 1e3, s.feet_m[leg][1] * 1e3)),
+                    c,
+                ))
+                .map_err(|e| err(&e))?
+                .label(reconf_robot::robot::LEG_NAMES[leg])
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], c));
+        }
+        chart
+            .draw_series(LineSeries::new(
+                samples.iter().map(|s| (s.com_m[0] * 1e3, s.com_m[1] * 1e3)),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?
+            .label("centre of mass")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLACK));
+        chart.configure_series_labels().border_style(BLACK).draw().map_err(|e| err(&e))?;
+        let t0 = samples.first().map_or(0.0, |s| s.t_s);
+        let (h0, x0, y0) = samples.first().map_or((0.0, 0.0, 0.0), |s| (s.heading_rad, s.com_m[0], s.com_m[1]));
+        let forward = |s: &Sample| ((s.com_m[0] - x0) * h0.cos() + (s.com_m[1] - y0) * h0.sin()) * 1e3;
+        let t_end = samples.last().map_or(1.0, |s| (s.t_s - t0).max(0.1));
+        let lo = samples.iter().map(forward).fold(0.0_f64, f64::min) - 5.0;
+        let hi = samples.iter().map(forward).fold(0.0_f64, f64::max) + 5.0;
+        let mut chart = ChartBuilder::on(&right)
+            .caption("forward distance of the centre of mass", ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..t_end, lo..hi)
+            .map_err(|e| err(&e))?;
+        chart.configure_mesh().x_desc("t (s)").y_desc("distance (mm)").draw().map_err(|e| err(&e))?;
+        chart
+            .draw_series(LineSeries::new(samples.iter().map(|s| (s.t_s - t0, forward(s))), &BLACK))
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+    }
+    crate::plot::save(path, &svg)
+}
