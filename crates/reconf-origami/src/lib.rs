@@ -190,4 +190,4 @@ pub use pose::Pose;
 pub use reach_design::{DesignOptions, Objective, ReachDesignResult};
 pub use sensitivity::Sensitivity;
 pub use sqp::{Convergence, SolvePath, SolverSettings};
-pub use three::{Blocked, KktCheck, Method, ThreeTendonSolution, ThreeTendonSolver};
+pub use three::{Blocked, FastPathMiss, KktCheck, Method, ThreeTendonSolution, ThreeTendonSolver};

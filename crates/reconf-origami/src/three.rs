@@ -12,7 +12,7 @@ use crate::energy::acos_squared;
 use crate::error::{OrigamiError, Result, finite};
 use crate::geometry::{MM, ModuleGeometry};
 use crate::kinematics::ModuleShape;
-use crate::newton::{NewtonWork, Problem, TubeRest};
+use crate::newton::{NewtonWork, Problem, Reject, TubeRest};
 use crate::sqp::{ChainSqp, Convergence, SolvePath, SolverSettings, TendonModel};
 
 /// A solved three-tendon configuration.
@@ -143,6 +143,42 @@ pub enum Method {
     Newton,
 }
 
+/// Why the fast path ([`Method::Newton`]) handed a solve over to the SQP: see
+/// [`ThreeTendonSolver::fast_path_miss`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FastPathMiss {
+    /// The separable start could not be tracked from the warm (or rest) shape.
+    Start,
+    /// A kinematic solve failed inside the Newton iterations.
+    Kinematics,
+    /// A Hessian block or the tendon Schur complement was not positive definite.
+    Indefinite,
+    /// A taut tendon came out with a negative tension.
+    NegativeTension,
+    /// No certified point within the iteration and active-set limits.
+    NotConverged,
+    /// The answer put a plate through the other plate of its module.
+    PlateClearance,
+    /// The answer missed a tendon row.
+    TendonRow,
+}
+
+impl FastPathMiss {
+    /// The interface name (`"not_converged"`, `"plate_clearance"`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FastPathMiss::Start => "start",
+            FastPathMiss::Kinematics => "kinematics",
+            FastPathMiss::Indefinite => "indefinite",
+            FastPathMiss::NegativeTension => "negative_tension",
+            FastPathMiss::NotConverged => "not_converged",
+            FastPathMiss::PlateClearance => "plate_clearance",
+            FastPathMiss::TendonRow => "tendon_row",
+        }
+    }
+}
+
 /// Reusable solver for one chain (allocation-free per solve in the separable path).
 #[derive(Debug)]
 pub struct ThreeTendonSolver {
@@ -168,6 +204,8 @@ pub struct ThreeTendonSolver {
     /// The start of the current solve (warm shapes or rest) and its displacements.
     from_shapes: Vec<ModuleShape>,
     from_d: [f64; 3],
+    /// The first fast-path miss of the current solve.
+    miss: Option<FastPathMiss>,
 }
 
 /// Tension below which a tendon counts as slack (N).
@@ -234,6 +272,7 @@ impl ThreeTendonSolver {
             prev_stiff: vec![[0.0; 3]; n],
             from_shapes: Vec::with_capacity(n),
             from_d: [0.0; 3],
+            miss: None,
             rest_shapes,
             modules,
             sqp_free,
@@ -256,6 +295,13 @@ impl ThreeTendonSolver {
     /// The modules.
     pub fn modules(&self) -> &[ModuleGeometry] {
         &self.modules
+    }
+
+    /// Why the last [`Self::solve_into`] (or [`Self::solve`]) left the fast path: the first
+    /// miss of its direct solve or continuation, `None` when every fast attempt was certified
+    /// or none was made (for the diagnostics of the RL step's cost).
+    pub fn fast_path_miss(&self) -> Option<FastPathMiss> {
+        self.miss
     }
 
     /// Smallest scaled length of each diagonal (the fold limits).
@@ -331,6 +377,7 @@ impl ThreeTendonSolver {
         // The previous solve's design: a jump is only suspicious under the same stiffness.
         self.prev_stiff.clone_from(&self.stiff);
         self.check(stiffness, &displacements)?;
+        self.miss = None;
         let same_design = self.prev_stiff == self.stiff;
         let n = self.modules.len();
         let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
@@ -566,8 +613,13 @@ impl ThreeTendonSolver {
             }
         }
         let fast = matches!(method, Method::Newton) || (method == Method::Auto && !separable);
-        if fast && self.solve_newton(&displacements, warm, out) {
-            return Ok(());
+        if fast {
+            match self.solve_newton(&displacements, warm, out) {
+                Ok(()) => return Ok(()),
+                Err(miss) => {
+                    self.miss.get_or_insert(miss);
+                }
+            }
         }
         let warm_shapes = if warm && out.shapes.len() == n { Some(out.shapes.clone()) } else { None };
         *out = self.solve_sqp(&displacements, warm_shapes.as_deref())?;
@@ -577,10 +629,15 @@ impl ThreeTendonSolver {
         Ok(())
     }
 
-    /// The fast path ([`Method::Newton`]): writes a certified solution into `out` and returns
-    /// `true`, or leaves `out` alone and returns `false`. Allocation-free once `out` has been
+    /// The fast path ([`Method::Newton`]): writes a certified solution into `out`, or leaves
+    /// `out` alone and says why not. Allocation-free once `out` has been
     /// filled for this chain.
-    fn solve_newton(&mut self, displacements: &[f64; 3], warm: bool, out: &mut ThreeTendonSolution) -> bool {
+    fn solve_newton(
+        &mut self,
+        displacements: &[f64; 3],
+        warm: bool,
+        out: &mut ThreeTendonSolution,
+    ) -> std::result::Result<(), FastPathMiss> {
         let n = self.modules.len();
         self.separable_lengths(displacements);
         let warm_ok = warm && out.shapes.len() == n;
@@ -591,7 +648,7 @@ impl ThreeTendonSolver {
             let from = if warm_ok { out.shapes[m] } else { self.rest_shapes[m] };
             match self.modules[m].track_shape(&self.diag[m], &from) {
                 Ok(s) => self.guesses[m] = s,
-                Err(_) => return false,
+                Err(_) => return Err(FastPathMiss::Start),
             }
         }
         let problem = Problem {
@@ -605,8 +662,13 @@ impl ThreeTendonSolver {
             displacements: *displacements,
             kkt_tolerance: self.settings.kkt_tolerance,
         };
-        if self.newton.solve(&problem).is_err() {
-            return false;
+        if let Err(e) = self.newton.solve(&problem) {
+            return Err(match e {
+                Reject::Kinematics => FastPathMiss::Kinematics,
+                Reject::Indefinite => FastPathMiss::Indefinite,
+                Reject::NegativeTension => FastPathMiss::NegativeTension,
+                Reject::NotConverged => FastPathMiss::NotConverged,
+            });
         }
         let work = &self.newton;
         // Plates not passing through each other (the SQP handles contact).
@@ -614,7 +676,7 @@ impl ThreeTendonSolver {
             if work.x[m].iter().any(|x| *x < 1.0)
                 && self.modules[m].plate_clearances(&work.evals[m].shape).iter().any(|c| *c < 0.0)
             {
-                return false;
+                return Err(FastPathMiss::PlateClearance);
             }
         }
         let b_ref =
@@ -629,7 +691,7 @@ impl ThreeTendonSolver {
             violation = violation.max(gap / b_ref);
         }
         if violation >= self.settings.feasibility_tolerance {
-            return false;
+            return Err(FastPathMiss::TendonRow);
         }
         out.shapes.clear();
         out.shapes.extend(work.evals.iter().map(|e| e.shape));
@@ -644,7 +706,7 @@ impl ThreeTendonSolver {
         out.convergence =
             Convergence { iterations: work.iterations, kkt_residual: work.kkt, violation, path: SolvePath::Newton };
         out.method = Method::Newton;
-        true
+        Ok(())
     }
 
     /// An independent check of a solution's first-order optimality for the problem it
