@@ -48,7 +48,7 @@ pub struct RobotArgs {
     #[arg(long, value_name = "MM_S")]
     pub motor_speed_mm_s: Option<f64>,
     /// Tendon displacement of an actuated leg (and, inching, the body), mm; default walk 5,
-    /// crawl 12, inch 25 (the thesis does not print them).
+    /// crawl 3, inch 25 (the thesis does not print them).
     #[arg(long, value_name = "MM")]
     pub displacement_mm: Option<f64>,
     /// Output format: per cycle and overall (table, csv) or `{"cycles", "overall", ...}` (json).

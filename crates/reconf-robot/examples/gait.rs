@@ -36,12 +36,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("TRACE").is_some() {
         for s in &runner.samples {
             eprintln!(
-                "t {:7.2}  com ({:7.1} {:7.1} {:6.1}) mm  heading {:6.1} deg  tendons {:?} mm  feet {:?} mm",
+                "t {:7.2}  com ({:7.1} {:7.1} {:6.1}) mm  heading {:6.1} deg  gap {:5.1} mm  tendons {:?} mm  feet {:?} mm",
                 s.t_s,
                 s.com_m[0] * 1e3,
                 s.com_m[1] * 1e3,
                 s.com_m[2] * 1e3,
                 s.heading_rad.to_degrees(),
+                s.central_gap_m * 1e3,
                 s.tendons_m.map(|d| (d * 1e4).round() / 10.0),
                 s.feet_m.map(|f| f.map(|x| (x * 1e3).round()))
             );

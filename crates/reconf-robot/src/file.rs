@@ -29,7 +29,9 @@ pub struct RobotFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BodySpec {
-    /// Front body with the five motors, drivers and the controller board, kg (assumed).
+    /// Front body with the five motors, their drivers, the controller board and the battery,
+    /// kg (calibrated: with the rear body's mass it sets how far the robot tips onto its
+    /// swinging legs, which carries the walking stride; see the docs).
     pub front_mass_kg: f64,
     /// Rear body, kg (assumed).
     pub rear_mass_kg: f64,
@@ -43,7 +45,7 @@ pub struct BodySpec {
 
 impl Default for BodySpec {
     fn default() -> Self {
-        BodySpec { front_mass_kg: 0.30, rear_mass_kg: 0.15, length_mm: 80.0, width_mm: 100.0, height_mm: 20.0 }
+        BodySpec { front_mass_kg: 0.55, rear_mass_kg: 0.15, length_mm: 80.0, width_mm: 100.0, height_mm: 20.0 }
     }
 }
 

@@ -27,13 +27,15 @@ pub fn default_speed_m_s(gait: Gait) -> f64 {
     }
 }
 
-/// Default tendon displacement of an actuated leg (and, inching, the body), m: walking
-/// slants module 2 within its one-soft-joint range (about 6 mm before the facet closes),
-/// crawling bends module 2 by about 50 deg, inching collapses module 4 and contracts the body.
+/// Default tendon displacement of an actuated leg (and, inching, the body), m (the thesis
+/// prints none): walking slants module 2 within its one-soft-joint range (about 6 mm before
+/// the facet closes); crawling bends module 2 by about 15 deg (3 mm: in this model larger
+/// pulls throw the robot forward by 100 mm and more per cycle); inching collapses module 4
+/// and contracts the body.
 pub fn default_displacement_m(gait: Gait) -> f64 {
     match gait {
         Gait::Walk => 0.005,
-        Gait::Crawl => 0.012,
+        Gait::Crawl => 0.003,
         Gait::Inch => 0.025,
     }
 }
@@ -225,6 +227,8 @@ pub struct Sample {
     pub tendons_m: [f64; 5],
     /// The feet (module 4's top plates), m.
     pub feet_m: [[f64; 3]; 4],
+    /// Gap between front and rear body (the central body's length), m.
+    pub central_gap_m: f64,
 }
 
 /// The SVJs on each heater channel, as (leg, module, joint); channel 0 also softens the
@@ -380,6 +384,7 @@ impl Runner {
                     heading_rad,
                     tendons_m: core::array::from_fn(|i| self.winding_m(i)),
                     feet_m: self.robot.feet_m(),
+                    central_gap_m: self.robot.central().gap_m,
                 });
             }
         }

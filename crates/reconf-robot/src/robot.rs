@@ -112,11 +112,11 @@ impl CentralCurve {
             Some(i) => i,
             None => g.len() - 1,
         };
-        let slope = |a: usize| -(self.energy_j[a] - self.energy_j[a - 1]) / (g[a] - g[a - 1]);
-        // dE/d(gap) is negative while contracted; the push is -dE/dgap.
-        let f = slope(i);
-        let curv = if i >= 2 { ((slope(i) - slope(i - 1)) / (g[i] - g[i - 1])).abs() } else { 0.0 };
-        (-f, curv)
+        // The push apart is -dE/d(gap): positive while contracted (the energy grows as the
+        // gap shrinks).
+        let push = |a: usize| -(self.energy_j[a] - self.energy_j[a - 1]) / (g[a] - g[a - 1]);
+        let curv = if i >= 2 { ((push(i) - push(i - 1)) / (g[i] - g[i - 1])).abs() } else { 0.0 };
+        (push(i), curv)
     }
 }
 

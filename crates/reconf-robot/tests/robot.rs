@@ -81,3 +81,42 @@ fn bad_gait_settings_are_refused() {
 fn inching_runs_between_the_walls_without_instability() {
     check_run(Gait::Inch, 1);
 }
+
+/// 100 cycles of each gait (several minutes): `cargo test --release -p reconf-robot -- --ignored`.
+#[test]
+#[ignore = "long: 100 cycles of each gait"]
+fn a_hundred_cycles_of_each_gait() {
+    for gait in [Gait::Walk, Gait::Crawl, Gait::Inch] {
+        let started = std::time::Instant::now();
+        check_run(gait, 100);
+        eprintln!("{gait:?}: 100 cycles in {:.1} s", started.elapsed().as_secs_f64());
+    }
+}
+
+/// The shared calibration (docs/robot-simulation.md): walking and crawling at the thesis's
+/// motor speeds come within the 30 % of the thesis's speeds (28.1 and 21.3 mm/s).
+/// Checked here within 50 %, since the contact-rich gaits shift by some percent with the
+/// solver's rounding.
+#[test]
+fn walking_and_crawling_move_forward_near_the_thesis_speeds() {
+    let file = RobotFile::default();
+    for (gait, thesis_mm_s) in [(Gait::Walk, 28.1), (Gait::Crawl, 21.3)] {
+        let run = GaitRun {
+            gait,
+            cycles: 4,
+            speed_m_s: default_speed_m_s(gait),
+            displacement_m: default_displacement_m(gait),
+        };
+        let (report, _) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{gait:?}: {e}"));
+        let speed = report.overall.speed_mm_s;
+        assert!(
+            (0.5 * thesis_mm_s..1.5 * thesis_mm_s).contains(&speed),
+            "{gait:?}: {speed:.1} mm/s against the thesis's {thesis_mm_s}"
+        );
+        assert!(
+            report.overall.lateral_drift_mm.abs() < 20.0,
+            "{gait:?}: drift {:.1} mm",
+            report.overall.lateral_drift_mm
+        );
+    }
+}
