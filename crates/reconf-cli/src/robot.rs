@@ -107,6 +107,25 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     print(&render(&report, args.format, speed_m_s, displacement_m)?)
 }
 
+/// The report's rows: each cycle by number, then `overall`.
+fn rows(report: &GaitReport) -> impl Iterator<Item = (String, &CycleReport)> {
+    let cycles = report.cycles.iter().enumerate().map(|(k, c)| ((k + 1).to_string(), c));
+    cycles.chain(std::iter::once(("overall".to_string(), &report.overall)))
+}
+
+/// A row's figures in the order of the CSV header.
+fn values(c: &CycleReport) -> [f64; 7] {
+    [
+        c.distance_mm,
+        c.speed_mm_s,
+        c.cycle_s,
+        c.lateral_drift_mm,
+        c.heading_change_deg,
+        c.motor_energy_j,
+        c.heater_energy_j,
+    ]
+}
+
 fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f64) -> Result<String> {
     let mut out = String::new();
     match format {
@@ -128,19 +147,9 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
                 out,
                 "cycle,distance_mm,speed_mm_s,cycle_s,lateral_drift_mm,heading_change_deg,motor_energy_j,heater_energy_j"
             )?;
-            let rows = report.cycles.iter().enumerate().map(|(k, c)| ((k + 1).to_string(), c));
-            for (name, c) in rows.chain(std::iter::once(("overall".to_string(), &report.overall))) {
-                writeln!(
-                    out,
-                    "{name},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4}",
-                    c.distance_mm,
-                    c.speed_mm_s,
-                    c.cycle_s,
-                    c.lateral_drift_mm,
-                    c.heading_change_deg,
-                    c.motor_energy_j,
-                    c.heater_energy_j
-                )?;
+            for (name, c) in rows(report) {
+                let v = values(c);
+                writeln!(out, "{name},{}", v.map(|x| format!("{x:.4}")).join(","))?;
             }
         }
         Format::Table => {
@@ -157,18 +166,11 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
                 "{:>8} {:>12} {:>11} {:>8} {:>14} {:>13} {:>10} {:>11}",
                 "cycle", "distance_mm", "speed_mm_s", "cycle_s", "lateral_mm", "heading_deg", "motor_J", "heater_J"
             )?;
-            let rows = report.cycles.iter().enumerate().map(|(k, c)| ((k + 1).to_string(), c));
-            for (name, c) in rows.chain(std::iter::once(("overall".to_string(), &report.overall))) {
+            for (name, c) in rows(report) {
+                let [d, v, t, lat, head, motor, heater] = values(c);
                 writeln!(
                     out,
-                    "{name:>8} {:>12.2} {:>11.2} {:>8.2} {:>14.2} {:>13.2} {:>10.3} {:>11.3}",
-                    c.distance_mm,
-                    c.speed_mm_s,
-                    c.cycle_s,
-                    c.lateral_drift_mm,
-                    c.heading_change_deg,
-                    c.motor_energy_j,
-                    c.heater_energy_j
+                    "{name:>8} {d:>12.2} {v:>11.2} {t:>8.2} {lat:>14.2} {head:>13.2} {motor:>10.3} {heater:>11.3}"
                 )?;
             }
             writeln!(out, "lowest plate during the gait: {:.2} mm above the ground", report.lowest_plate_mm)?;

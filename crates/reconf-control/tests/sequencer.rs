@@ -63,6 +63,17 @@ fn bad_gait_parameters_are_refused() {
     }
 }
 
+/// The crawler's second module (section 3.4.3): -30 deg, 25 mm, with short heating for a test.
+fn crawler_tuning() -> TuneParams {
+    TuneParams {
+        theta_in_rad: (-30.0_f32).to_radians(),
+        lc_m: 0.025,
+        heater_channel: SMB_HEATER,
+        heat_s: 2.0,
+        hold_s: 1.5,
+    }
+}
+
 #[test]
 fn the_host_keeps_joints_soft_during_a_gait_but_not_during_tuning() {
     use reconf_protocol::HeaterMode;
@@ -75,13 +86,7 @@ fn the_host_keeps_joints_soft_during_a_gait_but_not_during_tuning() {
     rig.run_ms(100);
     assert!(rig.ctl.heaters()[2].is_on());
     rig.send(Command::Abort).expect("abort");
-    let params = TuneParams {
-        theta_in_rad: (-30.0_f32).to_radians(),
-        lc_m: 0.025,
-        heater_channel: SMB_HEATER,
-        heat_s: 2.0,
-        hold_s: 1.5,
-    };
+    let params = crawler_tuning();
     rig.send(Command::TuneBistable(params)).expect("start tuning");
     assert_eq!(
         rig.send(Command::Heater { channel: 0, mode: HeaterMode::Soften, lease_ms: 1000 }),
@@ -93,13 +98,7 @@ fn the_host_keeps_joints_soft_during_a_gait_but_not_during_tuning() {
 #[test]
 fn tuning_runs_the_procedure_in_order() {
     let mut rig = Rig::armed();
-    let params = TuneParams {
-        theta_in_rad: (-30.0_f32).to_radians(),
-        lc_m: 0.025,
-        heater_channel: SMB_HEATER,
-        heat_s: 2.0,
-        hold_s: 1.5,
-    };
+    let params = crawler_tuning();
     rig.send(Command::TuneBistable(params)).expect("start");
     let mut seen = Vec::new();
     let mut heat_energy = 0.0;
