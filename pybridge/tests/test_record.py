@@ -202,6 +202,27 @@ def test_hw_record_writes_telemetry_topics(cli, tmp_path):
     assert validate_all(path) == len(messages)
 
 
+def test_simulate_robot_record_draws_the_quadruped_and_validates(cli, tmp_path):
+    path = tmp_path / "walk.mcap"
+    out = subprocess.run([cli, "simulate-robot", "--gait", "walk", "--cycles", "1", "--format", "json", "--record", str(path)],
+                         capture_output=True, text=True, check=True)
+    report = json.loads(out.stdout)
+    schemas, channels, messages, summary = read_all(path)
+    assert {"/tf", "/scene", "/log", "/robot"} <= set(channels)
+    robot = [m for t, _, _, m in messages if t == "/robot"]
+    # One sample every 0.1 s of the 1.8 s cycle, on the controller's clock after the set-up.
+    assert len(robot) == 18
+    assert robot[0]["t_s"] >= report["setup_s"] and len(robot[0]["feet_mm"]) == 4
+    frames = {m["child_frame_id"] for t, _, _, m in messages if t == "/tf"}
+    assert {"front_body", "rear_body", "FL_base", "RR_module4"} <= frames
+    logs = [m["message"] for t, _, _, m in messages if t == "/log"]
+    assert "stand" in logs and "cycle 1" in logs and logs[-1] == "finished"
+    with open(path, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert meta["reconf.run"]["gait"] == "walk"
+    assert validate_all(path) == len(messages)
+
+
 def test_ctrl_c_finishes_the_file(cli, tmp_path):
     path = tmp_path / "int.mcap"
     p = subprocess.Popen([cli, "simulate", "--random-seed", "1", "--steps", "1000000", "--format", "json",

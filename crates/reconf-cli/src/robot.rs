@@ -1,6 +1,7 @@
 //! `simulate-robot`: the quadruped of section 2.4 in the physics simulation, driven by the
 //! controller's own gait sequencers. Millimetres, mm/s, degrees and joules at this edge.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -8,11 +9,14 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use plotters::prelude::*;
 use reconf_protocol::Gait;
+use reconf_record::RobotRecorder;
+use reconf_record::foxglove::Level;
 use reconf_robot::gait::{Sample, default_displacement_m, default_speed_m_s};
-use reconf_robot::{CycleReport, GaitReport, GaitRun, RobotError, RobotFile, run_gait};
+use reconf_robot::{CycleReport, GaitReport, GaitRun, Observation, RobotError, RobotFile, run_gait_observed};
 use serde_json::json;
 
 use crate::output::{Format, invalid, print};
+use crate::recording::record_error;
 
 /// Which gait (section 2.4.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -57,6 +61,14 @@ pub struct RobotArgs {
     /// Plot of the run (top view of the centre of mass and the feet, forward distance over time).
     #[arg(long, value_name = "FILE.svg|png")]
     pub plot: Option<PathBuf>,
+    /// Record the gait (every 0.1 s: body and plate frames, a 3D scene of bodies, plates, links
+    /// and tendons, `/robot` with the centre of mass, heading, windings and feet in mm; each
+    /// set-up step and cycle on `/log`) to an MCAP file for Foxglove. Log times are the
+    /// controller's clock, set-up first. Ctrl-C stops the run and finishes the file.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    #[command(flatten)]
+    pub record_opts: crate::recording::RecordOpts,
 }
 
 fn gait_of(g: GaitArg) -> Gait {
@@ -97,10 +109,74 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     let speed_m_s = args.motor_speed_mm_s.map_or(default_speed_m_s(gait), |v| v * 1e-3);
     let displacement_m = args.displacement_mm.map_or(default_displacement_m(gait), |v| v * 1e-3);
     let run = GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m };
-    let (report, runner) = run_gait(&file, &run).map_err(|e| match e {
-        RobotError::Invalid(m) => invalid(m),
-        other => anyhow::Error::new(other),
-    })?;
+    let mut recorder: Option<RobotRecorder> = None;
+    let mut record_failure: Option<anyhow::Error> = None;
+    if args.record.is_some() {
+        crate::recording::catch_interrupt();
+    }
+    let mut last_t_s = 0.0;
+    let result = run_gait_observed(&file, &run, &mut |seen, robot| {
+        let Some(path) = &args.record else { return Ok(()) };
+        last_t_s = match seen {
+            Observation::Stage(_, t_s) => t_s,
+            Observation::Step(sample) => sample.t_s,
+        };
+        let outcome = (|| -> Result<()> {
+            if recorder.is_none() {
+                let meta = BTreeMap::from([
+                    ("gait".to_string(), format!("{:?}", args.gait).to_lowercase()),
+                    ("cycles".to_string(), args.cycles.to_string()),
+                    ("motor_speed_mm_s".to_string(), format!("{}", speed_m_s * 1e3)),
+                    ("displacement_mm".to_string(), format!("{}", displacement_m * 1e3)),
+                ]);
+                let r = RobotRecorder::create(path, args.record_opts.options(), robot, meta)
+                    .map_err(|e| anyhow::Error::new(e).context(format!("recording to {}", path.display())))?;
+                recorder = Some(r);
+            }
+            let Some(r) = recorder.as_mut() else { return Ok(()) };
+            match seen {
+                Observation::Stage(stage, t_s) => {
+                    r.log(t_s, Level::Info, "simulate-robot", stage).map_err(record_error)
+                }
+                Observation::Step(sample) => r.record(robot, sample).map_err(record_error),
+            }
+        })();
+        match outcome {
+            Err(e) => {
+                record_failure = Some(e);
+                Err(RobotError::Stopped)
+            }
+            Ok(()) if crate::recording::interrupted() => Err(RobotError::Stopped),
+            Ok(()) => Ok(()),
+        }
+    });
+    let finish = |recorder: Option<RobotRecorder>, note: &str| -> Result<()> {
+        if let Some(mut r) = recorder {
+            r.log(last_t_s, Level::Info, "simulate-robot", note).map_err(record_error)?;
+            let summary = r.finish().map_err(record_error)?;
+            eprintln!("recorded {} messages to {} ({} bytes)", summary.messages, summary.path.display(), summary.bytes);
+        }
+        Ok(())
+    };
+    let (report, runner) = match result {
+        Ok(done) => done,
+        Err(RobotError::Stopped) => {
+            if let Some(e) = record_failure {
+                return Err(e);
+            }
+            finish(recorder, "stopped by Ctrl-C")?;
+            return Err(crate::output::interrupted_error());
+        }
+        Err(e) => {
+            let text = e.to_string();
+            finish(recorder, &format!("failed: {text}"))?;
+            return Err(match e {
+                RobotError::Invalid(m) => invalid(m),
+                other => anyhow::Error::new(other),
+            });
+        }
+    };
+    finish(recorder, "finished")?;
     if let Some(path) = &args.plot {
         plot(path, &report, &runner.samples)?;
     }

@@ -12,12 +12,14 @@
 pub mod foxglove;
 pub mod inspect;
 pub mod recover;
+pub mod robot;
 pub mod run;
 pub mod scene;
 pub mod schemas;
 pub mod telemetry;
 pub mod writer;
 
+pub use robot::RobotRecorder;
 pub use run::{EnvStepRecord, RunInfo, RunRecorder};
 pub use scene::{StackScene, StaticScene};
 pub use telemetry::TelemetryRecorder;

@@ -55,6 +55,11 @@ pub struct StaticScene<'a> {
 #[derive(Debug)]
 pub struct StackScene {
     modules: Vec<ModuleGeometry>,
+    /// The stack's root frame.
+    base: String,
+    /// Prefix of its frames and entity ids (several stacks in one scene).
+    prefix: String,
+    end_effector: String,
     frames: Vec<String>,
     central: bool,
     transforms: Vec<(usize, Pose)>,
@@ -101,14 +106,20 @@ fn prism(bottom: [NVector<f64>; 3], top: [NVector<f64>; 3]) -> Vec<Point3> {
 impl StackScene {
     /// A scene for `modules` with three zigzag tendons or the central tendon.
     pub fn new(modules: &[ModuleGeometry], central: bool) -> Self {
+        Self::with_frames(modules, central, BASE_FRAME, "")
+    }
+
+    /// A scene for one of several stacks: its root frame is `base`, and its frames and entity
+    /// ids start with `prefix` (`FL_module1`, `FL_links`, ...).
+    pub fn with_frames(modules: &[ModuleGeometry], central: bool, base: &str, prefix: &str) -> Self {
         let n = modules.len();
-        let mut links = SceneEntity::new(Time::default(), BASE_FRAME, "links", false);
+        let mut links = SceneEntity::new(Time::default(), base, &format!("{prefix}links"), false);
         let mut verticals = line(2, VERTICAL, 0.0015);
         verticals.points.reserve(6 * n);
         let mut diagonals = line(2, DIAGONAL, 0.0015);
         diagonals.points.reserve(6 * n);
         links.lines = vec![verticals, diagonals];
-        let mut tendons = SceneEntity::new(Time::default(), BASE_FRAME, "tendons", false);
+        let mut tendons = SceneEntity::new(Time::default(), base, &format!("{prefix}tendons"), false);
         let count = if central { 1 } else { 3 };
         tendons.lines = (0..count)
             .map(|i| {
@@ -119,7 +130,10 @@ impl StackScene {
             .collect();
         Self {
             modules: modules.to_vec(),
-            frames: (1..=n).map(|k| format!("module{k}")).collect(),
+            base: base.to_string(),
+            prefix: prefix.to_string(),
+            end_effector: format!("{prefix}{END_EFFECTOR_FRAME}"),
+            frames: (1..=n).map(|k| format!("{prefix}module{k}")).collect(),
             central,
             transforms: Vec::with_capacity(n + 1),
             dynamic: SceneUpdate { deletions: Vec::new(), entities: vec![links, tendons] },
@@ -139,9 +153,9 @@ impl StackScene {
             let off = NVector::new(0.0, 0.0, g.plate_offset().max(1e-4));
             // Bottom plate: in the frame below (module k-1's top surface, or the base), from
             // its outer surface (z = 0) up to the joint plane.
-            let below = if k == 0 { BASE_FRAME } else { self.frames[k - 1].as_str() };
+            let below = if k == 0 { self.base.as_str() } else { self.frames[k - 1].as_str() };
             let v = g.bottom_plate_vertices();
-            let mut e = SceneEntity::new(t, below, &format!("module{}_bottom_plate", k + 1), true);
+            let mut e = SceneEntity::new(t, below, &format!("{}module{}_bottom_plate", self.prefix, k + 1), true);
             let lo = [v[0].xy().push(0.0), v[1].xy().push(0.0), v[2].xy().push(0.0)];
             e.triangles.push(TriangleListPrimitive {
                 pose: FPose::default(),
@@ -155,7 +169,8 @@ impl StackScene {
             // surface (z = 0).
             let v = g.top_plate_vertices();
             let hi = [v[0].xy().push(0.0), v[1].xy().push(0.0), v[2].xy().push(0.0)];
-            let mut e = SceneEntity::new(t, &self.frames[k], &format!("module{}_top_plate", k + 1), true);
+            let mut e =
+                SceneEntity::new(t, &self.frames[k], &format!("{}module{}_top_plate", self.prefix, k + 1), true);
             e.triangles.push(TriangleListPrimitive {
                 pose: FPose::default(),
                 points: prism(hi.map(|p| p - off), hi),
@@ -181,7 +196,7 @@ impl StackScene {
             entities.push(e);
         }
         for (i, o) in scene.obstacles.iter().enumerate() {
-            let mut e = SceneEntity::new(t, BASE_FRAME, &format!("obstacle{}", i + 1), false);
+            let mut e = SceneEntity::new(t, &self.base, &format!("obstacle{}", i + 1), false);
             match *o {
                 Obstacle::Plane { point, normal } => e.cubes.push(plane_cube(point, normal, OBSTACLE)),
                 Obstacle::Cuboid { centre, half_extents, euler_xyz } => e.cubes.push(CubePrimitive {
@@ -206,12 +221,12 @@ impl StackScene {
             entities.push(e);
         }
         if scene.ground {
-            let mut e = SceneEntity::new(t, BASE_FRAME, "ground", false);
+            let mut e = SceneEntity::new(t, &self.base, "ground", false);
             e.cubes.push(plane_cube([0.0; 3], [0.0, 0.0, 1.0], GROUND));
             entities.push(e);
         }
         if let Some((goal, radius)) = scene.goal_m {
-            let mut e = SceneEntity::new(t, BASE_FRAME, "goal", false);
+            let mut e = SceneEntity::new(t, &self.base, "goal", false);
             let d = (2.0 * radius).max(0.002);
             e.spheres.push(SpherePrimitive {
                 pose: FPose { position: Vector3::from_array(goal), orientation: Quaternion::IDENTITY },
@@ -272,14 +287,14 @@ impl StackScene {
     }
 
     /// The frame transforms of the last [`Self::update`]: `base -> module<k>` for every
-    /// module and `base -> end_effector`.
+    /// module and `base -> end_effector` (with the scene's root and prefix).
     pub fn transforms(&self, t_ns: u64) -> impl Iterator<Item = FrameTransform<'_>> {
         let t = Time::from_ns(t_ns);
-        let last = self.transforms.last().map(|(_, p)| (END_EFFECTOR_FRAME, *p));
+        let last = self.transforms.last().map(|(_, p)| (self.end_effector.as_str(), *p));
         self.transforms.iter().map(|(k, p)| (self.frames[*k].as_str(), *p)).chain(last).map(move |(child, p)| {
             FrameTransform {
                 timestamp: t,
-                parent_frame_id: BASE_FRAME,
+                parent_frame_id: self.base.as_str(),
                 child_frame_id: child,
                 translation: Vector3::of(&p.translation),
                 rotation: Quaternion::of(&p.rotation),

@@ -41,8 +41,12 @@ schema!(
     /// The rest of a telemetry report.
     CONTROLLER_STATUS, "ControllerStatus");
 
+schema!(
+    /// The quadruped at one sample of a gait.
+    ROBOT, "Robot");
+
 /// Every schema reconf writes, Foxglove's included.
-pub const ALL: [Schema; 13] = [
+pub const ALL: [Schema; 14] = [
     crate::foxglove::FRAME_TRANSFORM,
     crate::foxglove::SCENE_UPDATE,
     crate::foxglove::LOG,
@@ -56,4 +60,5 @@ pub const ALL: [Schema; 13] = [
     MOTORS,
     HEATERS,
     CONTROLLER_STATUS,
+    ROBOT,
 ];

@@ -3,7 +3,7 @@
 
 use reconf_protocol::Gait;
 use reconf_robot::gait::{default_displacement_m, default_speed_m_s};
-use reconf_robot::{GaitRun, Robot, RobotFile, run_gait_observed};
+use reconf_robot::{GaitRun, Observation, Robot, RobotFile, run_gait_observed};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -28,7 +28,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let t = std::time::Instant::now();
     let mut frames = Vec::new();
-    let (report, runner) = run_gait_observed(&file, &run, &mut |stage, robot| frames.push(skeleton(stage, robot)))?;
+    let (report, runner) = run_gait_observed(&file, &run, &mut |seen, robot| {
+        if let Observation::Stage(stage, _) = seen {
+            frames.push(skeleton(stage, robot));
+        }
+        Ok(())
+    })?;
     if let Ok(path) = std::env::var("SKELETON") {
         std::fs::write(path, serde_json::Value::Array(frames).to_string())?;
     }

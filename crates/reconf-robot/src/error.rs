@@ -22,6 +22,9 @@ pub enum RobotError {
         /// What happened.
         source: reconf_sim::SimError,
     },
+    /// The run's observer asked to stop (Ctrl-C while recording).
+    #[error("stopped")]
+    Stopped,
     /// The controller refused a command or stopped the gait.
     #[error("controller: {0}")]
     Controller(String),

@@ -375,7 +375,7 @@ impl Runner {
             if self.recording {
                 self.lowest_z = self.lowest_z.min(self.robot.lowest_plate_z_m());
             }
-            if self.robot.time_s().rem_euclid(0.1) < 0.5 * PERIOD_S {
+            if self.robot.steps().is_multiple_of(10) {
                 let (_, heading_rad) = self.robot.heading();
                 let c = self.robot.centre_of_mass();
                 self.samples.push(Sample {
@@ -448,16 +448,24 @@ impl Runner {
 /// Runs a gait on the simulated robot: builds the robot for its layout, sequences the
 /// set-up, runs the controller's gait and reports each cycle.
 pub fn run_gait(file: &RobotFile, run: &GaitRun) -> Result<(GaitReport, Runner)> {
-    run_gait_observed(file, run, &mut |_, _| {})
+    run_gait_observed(file, run, &mut |_, _| Ok(()))
 }
 
-/// [`run_gait`], calling `observe` with the stage's name and the robot after each set-up
-/// step and each cycle (for drawing and debugging).
-pub fn run_gait_observed(
-    file: &RobotFile,
-    run: &GaitRun,
-    observe: &mut dyn FnMut(&str, &Robot),
-) -> Result<(GaitReport, Runner)> {
+/// What [`run_gait_observed`] shows its observer.
+#[derive(Debug, Clone, Copy)]
+pub enum Observation<'a> {
+    /// A set-up step or a gait cycle has ended: its name and the controller's clock, s.
+    Stage(&'a str, f64),
+    /// One 0.1 s sample of the gait.
+    Step(&'a Sample),
+}
+
+/// An observer of a run (drawing, recording); an error it returns stops the run.
+pub type Observer<'a> = dyn FnMut(Observation<'_>, &Robot) -> Result<()> + 'a;
+
+/// [`run_gait`], showing `observe` each set-up step and cycle as it ends and every 0.1 s
+/// sample of the gait.
+pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_>) -> Result<(GaitReport, Runner)> {
     if run.cycles == 0 {
         return Err(invalid("cycles must be at least 1"));
     }
@@ -514,7 +522,7 @@ pub fn run_gait_observed(
     // Stand and settle on straight legs.
     r.wait_s(1.0)?;
     r.settle()?;
-    observe("stand", &r.robot);
+    observe(Observation::Stage("stand", r.time_s()), &r.robot)?;
     match run.gait {
         Gait::Walk => {
             // Collapse the central body, then module 1 of every leg, each left rigid.
@@ -523,20 +531,20 @@ pub fn run_gait_observed(
                 r.soften(CENTRAL_HEATER)?;
                 r.pull(&[4], contract, 0.01)?;
                 r.cool(CENTRAL_HEATER)?;
-                observe("central body contracted", &r.robot);
+                observe(Observation::Stage("central body contracted", r.time_s()), &r.robot)?;
             }
             r.soften(SETUP_HEATER)?;
             r.wait_s(0.5)?;
-            observe("module 1 soft", &r.robot);
+            observe(Observation::Stage("module 1 soft", r.time_s()), &r.robot)?;
             r.pull(&legs, file.legs.walk_collapse_mm * 1e-3, 0.01)?;
             r.cool(SETUP_HEATER)?;
-            observe("module 1 collapsed", &r.robot);
+            observe(Observation::Stage("module 1 collapsed", r.time_s()), &r.robot)?;
         }
         Gait::Crawl | Gait::Inch => {
             r.soften(SETUP_HEATER)?;
             r.pull(&legs, layout.bend_displacement_m, 0.005)?;
             r.cool(SETUP_HEATER)?;
-            observe("module 1 bent", &r.robot);
+            observe(Observation::Stage("module 1 bent", r.time_s()), &r.robot)?;
             if run.gait == Gait::Inch {
                 r.soften(CENTRAL_HEATER)?;
             }
@@ -550,7 +558,7 @@ pub fn run_gait_observed(
     }
     r.soften(GAIT_HEATER)?;
     r.settle()?;
-    observe("gait joints soft", &r.robot);
+    observe(Observation::Stage("gait joints soft", r.time_s()), &r.robot)?;
     let setup_s = r.time_s();
     r.send(Command::Gait {
         gait: run.gait,
@@ -566,9 +574,15 @@ pub fn run_gait_observed(
     let mut last = start;
     for k in 0..run.cycles {
         let end = setup_s + f64::from(k + 1) * cycle_s;
-        r.run_until("gait cycle", true, |r| r.time_s() >= end - 1e-9)?;
+        while r.time_s() < end - 1e-9 {
+            let seen = r.samples.len();
+            r.tick(true)?;
+            if let Some(sample) = r.samples.get(seen) {
+                observe(Observation::Step(sample), &r.robot)?;
+            }
+        }
         let now = Snapshot::take(&r);
-        observe(&format!("cycle {}", k + 1), &r.robot);
+        observe(Observation::Stage(&format!("cycle {}", k + 1), r.time_s()), &r.robot)?;
         cycles.push(now.since(&last, &start));
         last = now;
     }

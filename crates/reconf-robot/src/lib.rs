@@ -19,5 +19,5 @@ pub mod robot;
 
 pub use error::{Result, RobotError};
 pub use file::RobotFile;
-pub use gait::{CycleReport, GaitReport, GaitRun, Layout, run_gait, run_gait_observed};
+pub use gait::{CycleReport, GaitReport, GaitRun, Layout, Observation, run_gait, run_gait_observed};
 pub use robot::Robot;

@@ -314,6 +314,11 @@ impl Robot {
         &self.legs
     }
 
+    /// Whether the world has the inching walls.
+    pub fn has_walls(&self) -> bool {
+        self.walls
+    }
+
     /// The rapier world (for drawing and recording).
     pub fn world(&self) -> &PhysicsWorld {
         &self.world
@@ -322,6 +327,11 @@ impl Robot {
     /// Front and rear body handles.
     pub fn bodies(&self) -> (RigidBodyHandle, RigidBodyHandle) {
         (self.front, self.rear)
+    }
+
+    /// Physics steps so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
     }
 
     /// Simulated time, s.
