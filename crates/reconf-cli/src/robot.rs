@@ -79,18 +79,6 @@ fn gait_of(g: GaitArg) -> Gait {
     }
 }
 
-fn cycle_json(c: &CycleReport) -> serde_json::Value {
-    json!({
-        "distance_mm": c.distance_mm,
-        "speed_mm_s": c.speed_mm_s,
-        "cycle_s": c.cycle_s,
-        "lateral_drift_mm": c.lateral_drift_mm,
-        "heading_change_deg": c.heading_change_deg,
-        "motor_energy_j": c.motor_energy_j,
-        "heater_energy_j": c.heater_energy_j,
-    })
-}
-
 /// Runs the command.
 pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     if let Some(p) = &args.plot {
@@ -206,16 +194,11 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
     let mut out = String::new();
     match format {
         Format::Json => {
-            let doc = json!({
-                "gait": report.gait,
-                "motor_speed_mm_s": (speed_m_s * 1e6).round() / 1e3,
-                "displacement_mm": (displacement_m * 1e6).round() / 1e3,
-                "setup_s": report.setup_s,
-                "cycles": report.cycles.iter().map(cycle_json).collect::<Vec<_>>(),
-                "overall": cycle_json(&report.overall),
-                "lowest_plate_mm": report.lowest_plate_mm,
-                "layout": report.layout,
-            });
+            // The report as it is (its cycle objects carry exactly the named keys), plus the
+            // settings the run used.
+            let mut doc = serde_json::to_value(report)?;
+            doc["motor_speed_mm_s"] = json!((speed_m_s * 1e6).round() / 1e3);
+            doc["displacement_mm"] = json!((displacement_m * 1e6).round() / 1e3);
             writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
         }
         Format::Csv => {

@@ -51,6 +51,8 @@ pub struct RobotRecorder {
     log: ChannelId,
     robot: ChannelId,
     legs: Vec<StackScene>,
+    /// Each leg's root frame, `<leg>_base`.
+    leg_frames: [String; 4],
     static_written: bool,
 }
 
@@ -91,7 +93,8 @@ impl RobotRecorder {
                 StackScene::with_frames(&c.spec().modules, true, &format!("{name}_base"), &format!("{name}_"))
             })
             .collect();
-        Ok(Self { rec, tf, scene, log, robot: channel, legs, static_written: false })
+        let leg_frames = LEG_NAMES.map(|name| format!("{name}_base"));
+        Ok(Self { rec, tf, scene, log, robot: channel, legs, leg_frames, static_written: false })
     }
 
     /// A `foxglove.Log` line at `t_s`.
@@ -138,13 +141,15 @@ impl RobotRecorder {
         let world = robot.world();
         let pose_of = |h: RigidBodyHandle| world.bodies.get(h).map(|b| npose(b.position()));
         let (front, rear) = robot.bodies();
-        let mut frames: Vec<(String, Pose)> = Vec::with_capacity(6);
-        for (name, h) in [("front_body", front), ("rear_body", rear)] {
-            if let Some(p) = pose_of(h) {
-                frames.push((name.to_string(), p));
-            }
-        }
-        for ((chain, name), scene) in robot.legs().iter().zip(LEG_NAMES).zip(&mut self.legs) {
+        let mut frames: [(&str, Option<Pose>); 6] = [
+            ("front_body", pose_of(front)),
+            ("rear_body", pose_of(rear)),
+            (&self.leg_frames[0], None),
+            (&self.leg_frames[1], None),
+            (&self.leg_frames[2], None),
+            (&self.leg_frames[3], None),
+        ];
+        for (k, (chain, scene)) in robot.legs().iter().zip(&mut self.legs).enumerate() {
             let (parent, mount) = chain.mount();
             let Some(base) = world.bodies.get(parent).map(|b| npose(&(*b.position() * mount))) else { continue };
             let state = chain.state();
@@ -154,9 +159,10 @@ impl RobotRecorder {
             for f in scene.transforms(t) {
                 self.rec.write(self.tf, t, &f)?;
             }
-            frames.push((format!("{name}_base"), base));
+            frames[2 + k].1 = Some(base);
         }
-        for (child, p) in &frames {
+        for (child, p) in frames {
+            let Some(p) = p else { continue };
             let f = FrameTransform {
                 timestamp: Time::from_ns(t),
                 parent_frame_id: WORLD_FRAME,

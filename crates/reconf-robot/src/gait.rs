@@ -91,10 +91,12 @@ impl Layout {
             walk_joint: [0; 4],
         };
         let half_pi = std::f64::consts::FRAC_PI_2;
-        for leg in 0..4 {
+        // Front and rear legs of a side are alike: work out the left (0) and right (1) leg
+        // and copy them to the rear ones (2, 3).
+        for leg in 0..2 {
             let modules = leg_modules(leg, file.legs.tube_stiffness_nm_per_rad)?;
             let (m1, m2) = (&modules[0], &modules[1]);
-            // Module 1 bent by the file's angle with SVJs 0 and 1 soft.
+            // Module 1 bent by the file's angle with SVJs 0 and 1 soft, in 0.2 mm steps.
             let target = file.legs.bend_deg.to_radians();
             let mut bend = None;
             let mut d = 0.0;
@@ -113,8 +115,7 @@ impl Layout {
             let psi = axis.y.atan2(axis.x);
             // Leg-frame (a, b, c) maps to Rz(yaw) (a, -b, -c): the bent leg's direction is at
             // angle yaw - psi, which must point outward (+y left, -y right).
-            let yaw = if leg.is_multiple_of(2) { half_pi + psi } else { -half_pi + psi };
-            layout.leg_yaw_rad[leg] = yaw;
+            let yaw = if leg == 0 { half_pi + psi } else { -half_pi + psi };
             let rest34: f64 =
                 modules[2..].iter().map(|g| g.rest_pose().translation.norm() + 2.0 * g.plate_offset()).sum();
             let tip = |pose: &reconf_origami::Pose| -> nalgebra::Vector3<f64> {
@@ -124,6 +125,7 @@ impl Layout {
                 reconf_origami::chain::compose_chain(std::slice::from_ref(m2), &[m2.rest_shape()])[0].top_in_base;
             // Crawling: module 2's pair whose bend moves the foot down and back the most.
             let r = leg_rotation(yaw) * t1.rotation;
+            let mut crawl_pair = [0, 1];
             let mut best = f64::NEG_INFINITY;
             for rigid in 0..3 {
                 let soft = [rigid != 0, rigid != 1, rigid != 2];
@@ -132,14 +134,15 @@ impl Layout {
                 let score = -delta.x - delta.z;
                 if score > best {
                     best = score;
-                    let p: Vec<usize> = (0..3).filter(|j| *j != rigid).collect();
-                    layout.crawl_pair[leg] = [p[0], p[1]];
+                    crawl_pair = [(rigid + 1) % 3, (rigid + 2) % 3];
+                    crawl_pair.sort_unstable();
                 }
             }
             // Walking: module 2's joint whose slant moves the foot forward the most, with
             // module 1 collapsed.
             let t1c = solve_top(m1, [true; 3], file.legs.walk_collapse_mm * 1e-3)?;
             let r = leg_rotation(yaw) * t1c.rotation;
+            let mut walk_joint = 0;
             let mut best = f64::NEG_INFINITY;
             for j in 0..3 {
                 let mut soft = [false; 3];
@@ -148,8 +151,13 @@ impl Layout {
                 let delta = r * (tip(&t2) - tip(&rest2));
                 if delta.x > best {
                     best = delta.x;
-                    layout.walk_joint[leg] = j;
+                    walk_joint = j;
                 }
+            }
+            for same in [leg, leg + 2] {
+                layout.leg_yaw_rad[same] = yaw;
+                layout.crawl_pair[same] = crawl_pair;
+                layout.walk_joint[same] = walk_joint;
             }
         }
         Ok(layout)
@@ -214,10 +222,10 @@ pub struct GaitReport {
     pub layout: Layout,
 }
 
-/// A sample of the run for plots: time (s), centre of mass (m), heading (rad).
+/// A sample of the run, every 0.1 s of physics (for plots and recordings).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
-    /// Simulated time, s.
+    /// The controller's clock (set-up waits included), s.
     pub t_s: f64,
     /// Centre of mass, m.
     pub com_m: [f64; 3],
@@ -244,7 +252,8 @@ pub struct Runner {
     temperature_c: [f64; N_HEATERS],
     soft: [bool; N_HEATERS],
     groups: Groups,
-    central_on: usize,
+    /// Each heater channel's power at full duty, W.
+    full_power_w: [f64; N_HEATERS],
     heater_energy_j: f64,
     heater_mode: [HeaterMode; N_HEATERS],
     seq: u16,
@@ -274,7 +283,7 @@ impl Runner {
             temperature_c: [ambient; N_HEATERS],
             soft: [false; N_HEATERS],
             groups,
-            central_on: CENTRAL_HEATER,
+            full_power_w: config.heaters.map(|h| f64::from(h.full_power_w())),
             heater_energy_j: 0.0,
             heater_mode: [HeaterMode::Off; N_HEATERS],
             seq: 0,
@@ -343,11 +352,10 @@ impl Runner {
             m.step(d, PERIOD_S as f32);
         }
         let th = self.robot.file().svj.clone();
-        let config = *self.controller.config();
         for c in 0..N_HEATERS {
-            let p = f64::from(out.heater_duty[c]) * f64::from(config.heaters[c].full_power_w());
+            let p = f64::from(out.heater_duty[c]) * self.full_power_w[c];
             // Every joint of a group has its own wire on the channel's driver: each takes `p`.
-            let joints = self.groups[c].len() + usize::from(c == self.central_on) * 4;
+            let joints = self.groups[c].len() + usize::from(c == CENTRAL_HEATER) * 4;
             self.heater_energy_j += p * PERIOD_S * joints as f64;
             let t = &mut self.temperature_c[c];
             *t += PERIOD_S / th.capacity_j_per_k * (p - th.loss_w_per_k * (*t - th.ambient_c));
@@ -360,10 +368,10 @@ impl Runner {
             };
             if soft != self.soft[c] {
                 self.soft[c] = soft;
-                for &(leg, module, joint) in &self.groups[c].clone() {
+                for &(leg, module, joint) in &self.groups[c] {
                     self.robot.set_leg_svj(leg, module, joint, soft)?;
                 }
-                if c == self.central_on {
+                if c == CENTRAL_HEATER {
                     self.robot.set_central_soft(soft);
                 }
             }
@@ -625,13 +633,8 @@ impl Snapshot {
         let forward = d.x * c + d.y * s;
         let lateral = -d.x * s + d.y * c;
         let dt = (self.t - from.t).max(1e-9);
-        let mut turn = self.heading - from.heading;
-        while turn > std::f64::consts::PI {
-            turn -= 2.0 * std::f64::consts::PI;
-        }
-        while turn < -std::f64::consts::PI {
-            turn += 2.0 * std::f64::consts::PI;
-        }
+        let pi = std::f64::consts::PI;
+        let turn = (self.heading - from.heading + pi).rem_euclid(2.0 * pi) - pi;
         CycleReport {
             distance_mm: forward * 1e3,
             speed_mm_s: forward * 1e3 / dt,

@@ -6,6 +6,7 @@
 //! Frame: x forward (the walking direction), y left, z up, the ground at z = 0.
 
 use ::nalgebra::Vector3;
+use rapier3d_f64::glamx::DQuat;
 use rapier3d_f64::na::Unit;
 use rapier3d_f64::prelude::*;
 use reconf_origami::geometry::alternating_stack;
@@ -131,8 +132,8 @@ pub struct CentralState {
     pub tension_n: f64,
     /// Commanded tendon displacement, m.
     pub command_m: f64,
-    /// Soft (elastic) or rigid (locked at its gap).
-    pub soft: bool,
+    /// The gap a rigid central body is locked at, m; `None` while its SVJs are soft.
+    pub locked_gap_m: Option<f64>,
 }
 
 /// The robot in its world.
@@ -144,7 +145,6 @@ pub struct Robot {
     guide: ImpulseJointHandle,
     curve: CentralCurve,
     central: CentralState,
-    central_lock: Option<f64>,
     central_work_j: f64,
     legs: Vec<Chain>,
     hooks: FootFriction,
@@ -180,8 +180,6 @@ pub fn leg_modules(leg: usize, tube_stiffness: f64) -> Result<Vec<ModuleGeometry
 fn leg_mount(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
     Pose::from_parts(Vector::new(x, y, z), DQuat::from_rotation_z(yaw) * DQuat::from_rotation_x(std::f64::consts::PI))
 }
-
-use rapier3d_f64::glamx::DQuat;
 
 impl Robot {
     /// Builds the robot standing on straight legs (every SVJ rigid-straight) just above
@@ -285,8 +283,7 @@ impl Robot {
             backward: file.contact.foot_friction_backward,
         };
         let mut robot = Robot {
-            central: CentralState { gap_m: gap, soft: false, ..CentralState::default() },
-            central_lock: Some(gap),
+            central: CentralState { gap_m: gap, locked_gap_m: Some(gap), ..CentralState::default() },
             central_work_j: 0.0,
             file,
             world,
@@ -358,8 +355,7 @@ impl Robot {
 
     /// Makes the central body's SVJs soft or rigid at the present gap.
     pub fn set_central_soft(&mut self, soft: bool) {
-        self.central.soft = soft;
-        self.central_lock = (!soft).then_some(self.central.gap_m);
+        self.central.locked_gap_m = (!soft).then_some(self.central.gap_m);
     }
 
     /// Tendon displacement commands (m): the four legs' central tendons and the fifth
@@ -465,16 +461,15 @@ impl Robot {
         self.central_work_j += (tension * -c.gap_speed_m_s).max(0.0) * dt;
         let k_soft = self.file.central.soft_stiffness_nm_per_rad;
         let (push, curv) = self.curve.force(c.gap_m);
-        let (target, stiff, damp, max_force) = if let Some(lock) = self.central_lock {
-            (lock, CENTRAL_LOCK_N_PER_M, 50.0, f64::MAX)
+        let (target, stiff, damp) = if let Some(lock) = c.locked_gap_m {
+            (lock, CENTRAL_LOCK_N_PER_M, 50.0)
         } else {
             let net = k_soft * push - tension;
             let stiff = (k_soft * curv + if stretch > -1e-3 { CENTRAL_LINE_N_PER_M } else { 0.0 }).max(10.0);
-            ((c.gap_m + net / stiff).clamp(lo, hi), stiff, 5.0, f64::MAX)
+            ((c.gap_m + net / stiff).clamp(lo, hi), stiff, 5.0)
         };
         if let Some(j) = self.world.impulse_joints.get_mut(self.guide, false) {
             j.data.set_motor(JointAxis::LinX, target, 0.0, stiff, damp);
-            j.data.set_motor_max_force(JointAxis::LinX, max_force);
         }
         let load = self.legs.iter().map(|c| c.load(DRIFT_REFINE_M, SPEED_REFINE_M_S)).fold(0.0, f64::max);
         refine_substeps(&mut self.world, self.substeps, load);
