@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use crate::error::{Result, RobotError, invalid};
 use crate::file::RobotFile;
-use crate::robot::{Robot, leg_modules};
+use crate::robot::{CENTRAL_SVJS, Robot, leg_modules};
 
 /// The thesis's motor speeds (section 2.4.3), m/s; inching has none printed.
 pub fn default_speed_m_s(gait: Gait) -> f64 {
@@ -355,7 +355,7 @@ impl Runner {
         for c in 0..N_HEATERS {
             let p = f64::from(out.heater_duty[c]) * self.full_power_w[c];
             // Every joint of a group has its own wire on the channel's driver: each takes `p`.
-            let joints = self.groups[c].len() + usize::from(c == CENTRAL_HEATER) * 4;
+            let joints = self.groups[c].len() + usize::from(c == CENTRAL_HEATER) * CENTRAL_SVJS;
             self.heater_energy_j += p * PERIOD_S * joints as f64;
             let t = &mut self.temperature_c[c];
             *t += PERIOD_S / th.capacity_j_per_k * (p - th.loss_w_per_k * (*t - th.ambient_c));

@@ -22,6 +22,8 @@ use crate::file::RobotFile;
 
 /// Modules per leg (section 2.4.1).
 pub const MODULES_PER_LEG: usize = 4;
+/// SVJs of the central body: two CW + CCW pairs of modules, three each (section 2.4.2).
+pub const CENTRAL_SVJS: usize = 2 * 2 * 3;
 /// The legs in motor-channel order: front left, front right, rear left, rear right.
 pub const LEG_NAMES: [&str; 4] = ["FL", "FR", "RL", "RR"];
 /// Natural frequency of contacts with the ground and walls, Hz (rapier's default is 60).

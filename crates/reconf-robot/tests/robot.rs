@@ -50,7 +50,20 @@ fn check_run(gait: Gait, cycles: u16) {
             assert!(v.is_finite());
         }
         assert!(c.motor_energy_j > 0.0, "{gait:?}: the motors pulled");
-        assert!(c.heater_energy_j > 0.0, "{gait:?}: the gait joints were held soft");
+        // Every held joint has its own wire at the 0.1 A hold current (31 mW over 3.1 ohm):
+        // module 2's forward joint on each leg walking, its two bend joints crawling, module
+        // 4's three joints and the central body's twelve inching.
+        let held = match gait {
+            Gait::Walk => 4,
+            Gait::Crawl => 8,
+            Gait::Inch => 12 + 12,
+        };
+        let expected = 0.1 * 0.1 * 3.1 * f64::from(held) * c.cycle_s;
+        assert!(
+            (c.heater_energy_j - expected).abs() < 0.02 * expected,
+            "{gait:?}: the held joints took {} J, {expected} J expected",
+            c.heater_energy_j
+        );
     }
     // No plate through the ground (a plate body's origin is its top surface).
     assert!(report.lowest_plate_mm > -1.0, "{gait:?}: lowest plate {} mm", report.lowest_plate_mm);
