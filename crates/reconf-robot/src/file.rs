@@ -133,7 +133,7 @@ impl Default for ContactSpec {
 /// the softening temperature in 20 s, and the 0.1 A hold current (31 mW) keeps a soft joint
 /// above it; the price is a slow cool-down (about 5 min to turn rigid), which the set-up
 /// waits out.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SvjThermal {
     /// Heat capacity, J/K.

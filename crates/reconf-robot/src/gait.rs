@@ -351,7 +351,7 @@ impl Runner {
         for (m, d) in self.motors.iter_mut().zip(out.motor_duty) {
             m.step(d, PERIOD_S as f32);
         }
-        let th = self.robot.file().svj.clone();
+        let th = self.robot.file().svj;
         for c in 0..N_HEATERS {
             let p = f64::from(out.heater_duty[c]) * self.full_power_w[c];
             // Every joint of a group has its own wire on the channel's driver: each takes `p`.

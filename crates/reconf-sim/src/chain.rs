@@ -412,11 +412,6 @@ impl Chain {
         Ok(())
     }
 
-    /// Whether SVJ `i` of `module` is rigid.
-    pub fn is_rigid(&self, module: usize, i: usize) -> bool {
-        self.locked.get(module).and_then(|l| l.get(i)).is_some_and(|l| l.is_some())
-    }
-
     /// Commanded tendon displacements (pull, m; 0 = rest length). With the central routing
     /// only the first entry is used. Negative or non-finite values are refused.
     pub fn set_command(&mut self, displacement_m: [f64; 3]) -> Result<()> {
