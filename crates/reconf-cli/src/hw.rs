@@ -177,6 +177,31 @@ enum GaitName {
     Inch,
 }
 
+/// Which legs a gait actuates; the others hold where they are. Section 2.4.3 turns the
+/// robot by actuating one side only (left to turn left, it says; the simulated robot turns
+/// away from the actuated side, see docs/robot-simulation.md).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ValueEnum)]
+pub(crate) enum LegSet {
+    /// All four legs.
+    #[default]
+    All,
+    /// Front-left and rear-left.
+    Left,
+    /// Front-right and rear-right.
+    Right,
+}
+
+impl LegSet {
+    /// The protocol's leg mask.
+    pub(crate) fn mask(self) -> u8 {
+        match self {
+            Self::All => reconf_protocol::legs::ALL,
+            Self::Left => reconf_protocol::legs::LEFT,
+            Self::Right => reconf_protocol::legs::RIGHT,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 struct GaitArgs {
     /// Which gait.
@@ -191,6 +216,9 @@ struct GaitArgs {
     /// Motor speed (mm/s); defaults to the thesis's 18.6 (walk), 42.3 (crawl), 20 (inch).
     #[arg(allow_hyphen_values = true, long, value_name = "MM_PER_S")]
     speed_mm_s: Option<f64>,
+    /// Legs the gait actuates (the others hold): one side only turns the robot.
+    #[arg(long, value_enum, default_value_t = LegSet::All)]
+    legs: LegSet,
 }
 
 #[derive(Debug, Args)]
@@ -569,7 +597,7 @@ fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
     let d_mm = g.displacement_mm.unwrap_or(default_d_mm);
     let v = g.speed_mm_s.unwrap_or(default_v);
     link.arm().map_err(hw_error)?;
-    link.start_gait(gait, g.cycles, (d_mm / 1000.0) as f32, (v / 1000.0) as f32).map_err(hw_error)?;
+    link.start_gait(gait, g.cycles, (d_mm / 1000.0) as f32, (v / 1000.0) as f32, g.legs.mask()).map_err(hw_error)?;
     let cycle_s = f64::from(reconf_hw::gait_cycle_s(gait));
     let started = Instant::now();
     let end =
@@ -585,6 +613,7 @@ fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
             "cycles": g.cycles,
             "displacement_mm": d_mm,
             "speed_mm_s": v,
+            "legs": format!("{:?}", g.legs).to_lowercase(),
             "took_s": (took * 100.0).round() / 100.0,
         }),
         format,
@@ -764,7 +793,13 @@ mod tests {
             HwCommand::Pull(PullArgs { motor: 0, to_mm: f64::NAN, speed_mm_s: 1.0, hold_s: 0.0 }),
             HwCommand::Heat(HeatArgs { mode: HeatMode::Hold, heater: 0, seconds: None }),
             HwCommand::Heat(HeatArgs { mode: HeatMode::Soften, heater: 7, seconds: Some(1.0) }),
-            HwCommand::Gait(GaitArgs { gait: GaitName::Walk, cycles: 0, displacement_mm: None, speed_mm_s: None }),
+            HwCommand::Gait(GaitArgs {
+                gait: GaitName::Walk,
+                cycles: 0,
+                displacement_mm: None,
+                speed_mm_s: None,
+                legs: LegSet::All,
+            }),
         ];
         for command in bad {
             assert!(validate(&sim_args(command)).is_err());
@@ -782,6 +817,7 @@ mod tests {
             cycles: 1,
             displacement_mm: Some(10.0),
             speed_mm_s: None,
+            legs: LegSet::Left,
         })))
         .unwrap_or_else(|e| panic!("gait: {e:#}"));
         // A target past the tendon's travel is refused by the controller: exit code 2.

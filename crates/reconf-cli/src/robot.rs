@@ -55,6 +55,10 @@ pub struct RobotArgs {
     /// crawl 3, inch 25 (the thesis does not print them).
     #[arg(long, value_name = "MM")]
     pub displacement_mm: Option<f64>,
+    /// Legs the gait actuates (the others hold still, their gait joints rigid). One side only
+    /// turns the robot: crawling on the left legs turns it right by about 7 deg per cycle.
+    #[arg(long, value_enum, default_value_t = crate::hw::LegSet::All)]
+    pub legs: crate::hw::LegSet,
     /// Output format: per cycle and overall (table, csv) or `{"cycles", "overall", ...}` (json).
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
@@ -96,7 +100,7 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     let gait = gait_of(args.gait);
     let speed_m_s = args.motor_speed_mm_s.map_or(default_speed_m_s(gait), |v| v * 1e-3);
     let displacement_m = args.displacement_mm.map_or(default_displacement_m(gait), |v| v * 1e-3);
-    let run = GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m };
+    let run = GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m, legs: args.legs.mask() };
     let mut recorder: Option<RobotRecorder> = None;
     let mut record_failure: Option<anyhow::Error> = None;
     if args.record.is_some() {
@@ -168,7 +172,7 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         plot(path, &report, &runner.samples)?;
     }
-    print(&render(&report, args.format, speed_m_s, displacement_m)?)
+    print(&render(&report, args.format, speed_m_s, displacement_m, &format!("{:?}", args.legs).to_lowercase())?)
 }
 
 /// The report's rows: each cycle by number, then `overall`.
@@ -190,7 +194,7 @@ fn values(c: &CycleReport) -> [f64; 7] {
     ]
 }
 
-fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f64) -> Result<String> {
+fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f64, legs: &str) -> Result<String> {
     let mut out = String::new();
     match format {
         Format::Json => {
@@ -199,6 +203,7 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
             let mut doc = serde_json::to_value(report)?;
             doc["motor_speed_mm_s"] = json!((speed_m_s * 1e6).round() / 1e3);
             doc["displacement_mm"] = json!((displacement_m * 1e6).round() / 1e3);
+            doc["legs"] = json!(legs);
             writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
         }
         Format::Csv => {
@@ -214,8 +219,9 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
         Format::Table => {
             writeln!(
                 out,
-                "{} at {:.1} mm/s, {:.1} mm per pull; set-up {:.1} s (simulated)",
+                "{} ({} legs) at {:.1} mm/s, {:.1} mm per pull; set-up {:.1} s (simulated)",
                 report.gait,
+                legs,
                 speed_m_s * 1e3,
                 displacement_m * 1e3,
                 report.setup_s

@@ -55,6 +55,18 @@ fn csv_has_a_row_per_cycle_and_an_overall_row() {
 }
 
 #[test]
+fn one_side_only_turns_and_is_reported() {
+    let (code, out, err) = run(&["--gait", "crawl", "--cycles", "1", "--legs", "right", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let doc: serde_json::Value = serde_json::from_str(&out).expect("json");
+    assert_eq!(doc["legs"], "right");
+    let turn = doc["overall"]["heading_change_deg"].as_f64().unwrap_or(f64::NAN);
+    assert!(turn > 2.0, "crawling on the right legs turns left here: {turn} deg");
+    let (code, _, err) = run(&["--gait", "crawl", "--legs", "front"]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
 fn bad_input_exits_2_with_the_reason() {
     let (code, _, err) = run(&["--gait", "walk", "--cycles", "0"]);
     assert_eq!(code, 2);

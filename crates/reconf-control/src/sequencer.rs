@@ -2,7 +2,7 @@
 //! procedure of section 3.2.1. They run inside the controller, one control period at a time,
 //! and command the motor and heater channels through the same checks as host commands.
 
-use reconf_protocol::{Gait, HeaterMode, N_HEATERS, N_MOTORS, SequencerState, TuneParams, TuneStep, motor};
+use reconf_protocol::{Gait, HeaterMode, N_HEATERS, N_MOTORS, SequencerState, TuneParams, TuneStep, legs, motor};
 
 use crate::heater::HeaterChannel;
 use crate::motor::MotorChannel;
@@ -121,6 +121,7 @@ struct GaitRun {
     cycles: u16,
     displacement_m: f32,
     speed_m_s: f32,
+    legs: u8,
     cycle: u16,
     phase: u8,
     phase_start: Instant,
@@ -181,13 +182,16 @@ impl Sequencer {
         }
     }
 
-    /// Starts a gait after checking its parameters against the motors' limits.
+    /// Starts a gait after checking its parameters against the motors' limits. Only the
+    /// legs in the mask `legs` ([`legs`]) move; the others hold where they are.
+    #[allow(clippy::too_many_arguments, reason = "the fields of Command::Gait, plus the channels and the clock")]
     pub fn start_gait(
         &mut self,
         gait: Gait,
         cycles: u16,
         displacement_m: f32,
         speed_m_s: f32,
+        legs: u8,
         motors: &[MotorChannel; N_MOTORS],
         now: Instant,
     ) -> Result<(), SequenceError> {
@@ -198,7 +202,9 @@ impl Sequencer {
             && motors
                 .iter()
                 .all(|m| m.validate_move(displacement_m, speed_m_s).is_ok() && m.validate_move(0.0, speed_m_s).is_ok())
-            && displacement_m > 0.0;
+            && displacement_m > 0.0
+            && legs != 0
+            && legs & !legs::ALL == 0;
         if !ok {
             return Err(SequenceError::OutOfRange);
         }
@@ -207,6 +213,7 @@ impl Sequencer {
             cycles,
             displacement_m,
             speed_m_s,
+            legs,
             cycle: 0,
             phase: 0,
             phase_start: now,
@@ -302,7 +309,10 @@ fn step_gait(g: &mut GaitRun, now: Instant, motors: &mut [MotorChannel; N_MOTORS
         phase = &phases[usize::from(g.phase)];
     }
     if !g.entered {
-        for (m, action) in motors.iter_mut().zip(phase.actions) {
+        for (channel, (m, action)) in motors.iter_mut().zip(phase.actions).enumerate() {
+            if channel != usize::from(motor::BODY) && g.legs & (1 << channel) == 0 {
+                continue;
+            }
             let target = match action {
                 Action::Keep => continue,
                 Action::Pull => g.displacement_m,

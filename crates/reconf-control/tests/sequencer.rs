@@ -6,7 +6,7 @@ mod common;
 use common::Rig;
 use reconf_control::controller::SMB_HEATER;
 use reconf_control::sequencer::cycle_s;
-use reconf_protocol::{Command, CommandError, Gait, HeaterState, SequencerState, TuneParams, TuneStep, motor};
+use reconf_protocol::{Command, CommandError, Gait, HeaterState, SequencerState, TuneParams, TuneStep, legs, motor};
 
 fn targets(rig: &Rig) -> [f32; 5] {
     core::array::from_fn(|i| rig.ctl.motors()[i].telemetry().target_m)
@@ -16,7 +16,8 @@ fn targets(rig: &Rig) -> [f32; 5] {
 fn walking_alternates_the_diagonal_pairs() {
     let mut rig = Rig::armed();
     let d = 0.008;
-    rig.send(Command::Gait { gait: Gait::Walk, cycles: 2, displacement_m: d, speed_m_s: 0.0186 }).expect("start");
+    rig.send(Command::Gait { gait: Gait::Walk, cycles: 2, displacement_m: d, speed_m_s: 0.0186, legs: legs::ALL })
+        .expect("start");
     assert_eq!(rig.send(Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.01 }), Err(CommandError::Busy));
     rig.run_ms(200);
     assert_eq!(targets(&rig), [0.0, d, d, 0.0, 0.0], "FR + RL swing first");
@@ -36,7 +37,8 @@ fn walking_alternates_the_diagonal_pairs() {
 #[test]
 fn crawling_bends_all_legs_and_inching_starts_with_body_and_rear_legs() {
     let mut rig = Rig::armed();
-    rig.send(Command::Gait { gait: Gait::Crawl, cycles: 1, displacement_m: 0.03, speed_m_s: 0.0423 }).expect("start");
+    rig.send(Command::Gait { gait: Gait::Crawl, cycles: 1, displacement_m: 0.03, speed_m_s: 0.0423, legs: legs::ALL })
+        .expect("start");
     rig.run_ms(100);
     assert_eq!(targets(&rig), [0.03, 0.03, 0.03, 0.03, 0.0]);
     rig.run_ms(800);
@@ -45,7 +47,8 @@ fn crawling_bends_all_legs_and_inching_starts_with_body_and_rear_legs() {
     rig.run_ms(1000);
     assert_eq!(rig.ctl.telemetry().sequencer, SequencerState::Finished);
 
-    rig.send(Command::Gait { gait: Gait::Inch, cycles: 1, displacement_m: 0.02, speed_m_s: 0.02 }).expect("start");
+    rig.send(Command::Gait { gait: Gait::Inch, cycles: 1, displacement_m: 0.02, speed_m_s: 0.02, legs: legs::ALL })
+        .expect("start");
     rig.run_ms(100);
     assert_eq!(targets(&rig), [0.0, 0.0, 0.02, 0.02, 0.02]);
     rig.run_ms(2900);
@@ -55,10 +58,32 @@ fn crawling_bends_all_legs_and_inching_starts_with_body_and_rear_legs() {
 }
 
 #[test]
+fn a_leg_mask_moves_one_side_only_and_the_body_always() {
+    let mut rig = Rig::armed();
+    let d = 0.01;
+    rig.send(Command::Gait { gait: Gait::Crawl, cycles: 1, displacement_m: d, speed_m_s: 0.0423, legs: legs::LEFT })
+        .expect("start");
+    rig.run_ms(100);
+    assert_eq!(targets(&rig), [d, 0.0, d, 0.0, 0.0], "only FL and RL bend");
+    rig.run_ms(1800);
+    assert_eq!(rig.ctl.telemetry().sequencer, SequencerState::Finished);
+
+    rig.send(Command::Gait { gait: Gait::Inch, cycles: 1, displacement_m: d, speed_m_s: 0.02, legs: legs::RIGHT })
+        .expect("start");
+    rig.run_ms(100);
+    assert_eq!(targets(&rig), [0.0, 0.0, 0.0, d, d], "RR and the body; RL is masked");
+    for mask in [0, 0b1_0000, 0xff] {
+        rig.send(Command::Abort).expect("abort");
+        let r = rig.send(Command::Gait { gait: Gait::Walk, cycles: 1, displacement_m: d, speed_m_s: 0.02, legs: mask });
+        assert_eq!(r, Err(CommandError::OutOfRange), "mask {mask:#b}");
+    }
+}
+
+#[test]
 fn bad_gait_parameters_are_refused() {
     let mut rig = Rig::armed();
     for (cycles, d, v) in [(0, 0.01, 0.02), (1, 0.5, 0.02), (1, 0.01, 0.0), (1, -0.01, 0.02), (1, f32::NAN, 0.02)] {
-        let r = rig.send(Command::Gait { gait: Gait::Walk, cycles, displacement_m: d, speed_m_s: v });
+        let r = rig.send(Command::Gait { gait: Gait::Walk, cycles, displacement_m: d, speed_m_s: v, legs: legs::ALL });
         assert_eq!(r, Err(CommandError::OutOfRange));
     }
 }
@@ -80,7 +105,8 @@ fn the_host_keeps_joints_soft_during_a_gait_but_not_during_tuning() {
     let mut rig = Rig::armed();
     rig.send(Command::Heater { channel: 2, mode: HeaterMode::Soften, lease_ms: 1000 }).expect("soften");
     rig.run_ms(100);
-    rig.send(Command::Gait { gait: Gait::Walk, cycles: 1, displacement_m: 0.005, speed_m_s: 0.0186 }).expect("start");
+    rig.send(Command::Gait { gait: Gait::Walk, cycles: 1, displacement_m: 0.005, speed_m_s: 0.0186, legs: legs::ALL })
+        .expect("start");
     // Section 2.4.3 holds the moving joint soft with a small current while the legs move.
     rig.send(Command::Heater { channel: 2, mode: HeaterMode::Hold, lease_ms: 1000 }).expect("hold during a gait");
     rig.run_ms(100);

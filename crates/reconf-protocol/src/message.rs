@@ -35,6 +35,20 @@ pub mod motor {
     pub const M3: u8 = 2;
 }
 
+/// Leg masks of [`Command::Gait`]: bit `i` is leg motor channel `i` (see [`motor`]).
+/// Legs outside the mask hold where they are, which is how the robot turns (thesis
+/// section 2.4.3: actuating only the left legs turns it left).
+pub mod legs {
+    use super::motor;
+
+    /// All four legs.
+    pub const ALL: u8 = LEFT | RIGHT;
+    /// Front-left and rear-left legs.
+    pub const LEFT: u8 = (1 << motor::FL) | (1 << motor::RL);
+    /// Front-right and rear-right legs.
+    pub const RIGHT: u8 = (1 << motor::FR) | (1 << motor::RR);
+}
+
 /// A request from the host.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Request {
@@ -94,6 +108,8 @@ pub enum Command {
         displacement_m: f32,
         /// Motor (tendon) speed (m/s).
         speed_m_s: f32,
+        /// Which legs the gait actuates ([`legs`]); not empty. The body motor is not masked.
+        legs: u8,
     },
     /// Runs the bistable module's tuning procedure (thesis section 3.2.1).
     TuneBistable(TuneParams),

@@ -26,12 +26,19 @@ fn command() -> impl Strategy<Value = Command> {
             any::<u32>()
         )
             .prop_map(|(channel, mode, lease_ms)| Command::Heater { channel, mode, lease_ms }),
-        (prop_oneof![Just(Gait::Walk), Just(Gait::Crawl), Just(Gait::Inch)], any::<u16>(), finite(), finite())
-            .prop_map(|(gait, cycles, displacement_m, speed_m_s)| Command::Gait {
+        (
+            prop_oneof![Just(Gait::Walk), Just(Gait::Crawl), Just(Gait::Inch)],
+            any::<u16>(),
+            finite(),
+            finite(),
+            any::<u8>()
+        )
+            .prop_map(|(gait, cycles, displacement_m, speed_m_s, legs)| Command::Gait {
                 gait,
                 cycles,
                 displacement_m,
-                speed_m_s
+                speed_m_s,
+                legs
             }),
         (finite(), finite(), any::<u8>(), finite(), finite()).prop_map(
             |(theta_in_rad, lc_m, heater_channel, heat_s, hold_s)| {

@@ -1,5 +1,6 @@
 //! Runs one gait with the default robot and prints the report as JSON:
-//! `cargo run --release -p reconf-robot --example gait -- walk 3`.
+//! `cargo run --release -p reconf-robot --example gait -- walk 3 [ROBOT.toml|-] [MM]`;
+//! `LEGS=left` or `LEGS=right` actuates one side only.
 
 use reconf_protocol::Gait;
 use reconf_robot::gait::{default_displacement_m, default_speed_m_s};
@@ -14,7 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let cycles = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);
     let mut file = RobotFile::default();
-    if let Some(path) = args.get(3) {
+    if let Some(path) = args.get(3).filter(|p| *p != "-") {
         file = RobotFile::from_toml(&std::fs::read_to_string(path)?)?;
     }
     let run = GaitRun {
@@ -25,6 +26,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .get(4)
             .and_then(|s| s.parse::<f64>().ok())
             .map_or(default_displacement_m(gait), |d| d * 1e-3),
+        legs: match std::env::var("LEGS").as_deref() {
+            Ok("left") => reconf_protocol::legs::LEFT,
+            Ok("right") => reconf_protocol::legs::RIGHT,
+            _ => reconf_protocol::legs::ALL,
+        },
     };
     let t = std::time::Instant::now();
     let mut frames = Vec::new();

@@ -184,6 +184,10 @@ pub struct GaitRun {
     pub speed_m_s: f64,
     /// Tendon displacement of an actuated leg, m.
     pub displacement_m: f64,
+    /// Legs the gait actuates, as `reconf_protocol::legs` masks them (bit `i` = leg `i` of
+    /// [`crate::LEG_NAMES`]); the others hold still with their gait joints rigid. One side
+    /// only turns the robot.
+    pub legs: u8,
 }
 
 /// What one cycle (or the whole run) did.
@@ -483,6 +487,9 @@ pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer
     if !(run.displacement_m.is_finite() && run.displacement_m > 0.0 && run.displacement_m <= 0.05) {
         return Err(invalid(format!("displacement {} mm must be in (0, 50]", run.displacement_m * 1e3)));
     }
+    if run.legs == 0 || run.legs & !reconf_protocol::legs::ALL != 0 {
+        return Err(invalid(format!("leg mask {:#06b} must name one or more of the four legs", run.legs)));
+    }
     let settings = GaitSettings {
         walk_displacement_m: if run.gait == Gait::Walk {
             run.displacement_m
@@ -499,19 +506,25 @@ pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer
     let robot = Robot::new(file.clone(), run.gait == Gait::Inch, layout.leg_yaw_rad)?;
     let mut groups: Groups = Default::default();
     let all_legs = 0..4;
+    let actuated = |leg: usize| run.legs & (1 << leg) != 0;
     match run.gait {
         Gait::Walk => {
             for leg in all_legs {
                 for j in 0..3 {
                     groups[SETUP_HEATER].push((leg, 0, j));
                 }
-                groups[GAIT_HEATER].push((leg, 1, layout.walk_joint[leg]));
+                if actuated(leg) {
+                    groups[GAIT_HEATER].push((leg, 1, layout.walk_joint[leg]));
+                }
             }
         }
         Gait::Crawl | Gait::Inch => {
             for leg in all_legs {
                 for &j in &layout.bend_pair {
                     groups[SETUP_HEATER].push((leg, 0, j));
+                }
+                if !actuated(leg) {
+                    continue;
                 }
                 if run.gait == Gait::Crawl {
                     for &j in &layout.crawl_pair[leg] {
@@ -573,6 +586,7 @@ pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer
         cycles: run.cycles,
         displacement_m: run.displacement_m as f32,
         speed_m_s: run.speed_m_s as f32,
+        legs: run.legs,
     })?;
     r.recording = true;
     r.samples.clear();

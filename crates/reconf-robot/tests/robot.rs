@@ -39,8 +39,13 @@ fn the_layout_bends_module_1_outward_by_the_asked_angle() {
 
 fn check_run(gait: Gait, cycles: u16) {
     let file = RobotFile::default();
-    let run =
-        GaitRun { gait, cycles, speed_m_s: default_speed_m_s(gait), displacement_m: default_displacement_m(gait) };
+    let run = GaitRun {
+        gait,
+        cycles,
+        speed_m_s: default_speed_m_s(gait),
+        displacement_m: default_displacement_m(gait),
+        legs: reconf_protocol::legs::ALL,
+    };
     let (report, runner) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{gait:?}: {e}"));
     assert_eq!(report.cycles.len(), usize::from(cycles));
     let cycle = f64::from(reconf_control::sequencer::cycle_s(gait));
@@ -84,9 +89,21 @@ fn crawling_runs_through_the_controller_without_instability() {
 #[test]
 fn bad_gait_settings_are_refused() {
     let file = RobotFile::default();
-    let run = GaitRun { gait: Gait::Walk, cycles: 0, speed_m_s: 0.0186, displacement_m: 0.005 };
+    let run = GaitRun {
+        gait: Gait::Walk,
+        cycles: 0,
+        speed_m_s: 0.0186,
+        displacement_m: 0.005,
+        legs: reconf_protocol::legs::ALL,
+    };
     assert!(matches!(run_gait(&file, &run), Err(RobotError::Invalid(_))));
-    let run = GaitRun { gait: Gait::Walk, cycles: 1, speed_m_s: 0.5, displacement_m: 0.005 };
+    let run = GaitRun {
+        gait: Gait::Walk,
+        cycles: 1,
+        speed_m_s: 0.5,
+        displacement_m: 0.005,
+        legs: reconf_protocol::legs::ALL,
+    };
     assert!(matches!(run_gait(&file, &run), Err(RobotError::Invalid(_))));
 }
 
@@ -119,6 +136,7 @@ fn walking_and_crawling_move_forward_near_the_thesis_speeds() {
             cycles: 4,
             speed_m_s: default_speed_m_s(gait),
             displacement_m: default_displacement_m(gait),
+            legs: reconf_protocol::legs::ALL,
         };
         let (report, _) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{gait:?}: {e}"));
         let speed = report.overall.speed_mm_s;
@@ -132,4 +150,35 @@ fn walking_and_crawling_move_forward_near_the_thesis_speeds() {
             report.overall.lateral_drift_mm
         );
     }
+}
+
+/// Crawling on one side only (the thesis's way of turning, section 2.4.3): the masked legs'
+/// tendons stay put and the robot turns, each side the other way. The simulated robot turns
+/// away from the actuated side, like a tracked vehicle; the thesis reports the opposite
+/// (docs/robot-simulation.md).
+#[test]
+fn crawling_on_one_side_turns_the_robot() {
+    use reconf_protocol::legs;
+    let file = RobotFile::default();
+    let mut turns = Vec::new();
+    for mask in [legs::LEFT, legs::RIGHT] {
+        let run = GaitRun {
+            gait: Gait::Crawl,
+            cycles: 1,
+            speed_m_s: default_speed_m_s(Gait::Crawl),
+            displacement_m: default_displacement_m(Gait::Crawl),
+            legs: mask,
+        };
+        let (report, runner) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{mask:#b}: {e}"));
+        for leg in 0..4 {
+            // Windings since the set-up (which bent module 1 with the same tendon).
+            let first = runner.samples.first().map_or(0.0, |s| s.tendons_m[leg]);
+            let pulled = runner.samples.iter().map(|s| s.tendons_m[leg] - first).fold(0.0, f64::max);
+            let actuated = mask & (1 << leg) != 0;
+            assert_eq!(pulled > 0.5 * run.displacement_m, actuated, "leg {leg}: pulled {:.2} mm", pulled * 1e3);
+        }
+        assert!(report.overall.distance_mm > 5.0, "{mask:#b}: {:.1} mm", report.overall.distance_mm);
+        turns.push(report.overall.heading_change_deg);
+    }
+    assert!(turns[0] < -2.0 && turns[1] > 2.0, "left legs {:.1} deg, right legs {:.1} deg", turns[0], turns[1]);
 }
