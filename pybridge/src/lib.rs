@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 mod bistable;
 mod envs;
 mod errors;
+mod locomotion;
 mod origami;
 mod record;
 
@@ -18,6 +19,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     origami::register(m)?;
     // -- register: envs --
     envs::register(m)?;
+    // -- register: locomotion --
+    locomotion::register(m)?;
     // -- register: record --
     record::register(m)?;
     Ok(())

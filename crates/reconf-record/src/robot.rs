@@ -78,7 +78,7 @@ impl RobotRecorder {
         let scene = rec.channel("/scene", foxglove::SCENE_UPDATE)?;
         let log = rec.channel("/log", foxglove::LOG)?;
         let channel = rec.channel("/robot", schemas::ROBOT)?;
-        metadata.insert("source".into(), "reconf-cli simulate-robot".into());
+        metadata.entry("source".into()).or_insert_with(|| "reconf-cli simulate-robot".into());
         metadata.insert("log_time".into(), "the controller's clock from power-up (set-up first), ns".into());
         metadata.insert("publish_time".into(), "wall clock (Unix epoch), ns".into());
         metadata.insert("units".into(), "/robot: mm, deg; foxglove topics: m".into());

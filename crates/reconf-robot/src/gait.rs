@@ -247,9 +247,11 @@ pub struct Sample {
 /// central body.
 type Groups = [Vec<(usize, usize, usize)>; N_HEATERS];
 
-/// The controller, its simulated motors and joint temperatures, and the robot.
+/// The controller, its simulated motors and joint temperatures, and the robot. A clone runs
+/// on from the same state.
+#[derive(Clone)]
 pub struct Runner {
-    robot: Robot,
+    pub(crate) robot: Robot,
     controller: Controller,
     motors: [SimMotor; N_MOTORS],
     capstan_m: [f64; N_MOTORS],
@@ -258,7 +260,7 @@ pub struct Runner {
     groups: Groups,
     /// Each heater channel's power at full duty, W.
     full_power_w: [f64; N_HEATERS],
-    heater_energy_j: f64,
+    pub(crate) heater_energy_j: f64,
     heater_mode: [HeaterMode; N_HEATERS],
     seq: u16,
     now: Instant,
@@ -320,7 +322,7 @@ impl Runner {
         self.send(Command::Heater { channel: channel as u8, mode, lease_ms: LEASE_MS })
     }
 
-    fn motor_move(&mut self, channel: usize, position_m: f64, speed_m_s: f64) -> Result<()> {
+    pub(crate) fn motor_move(&mut self, channel: usize, position_m: f64, speed_m_s: f64) -> Result<()> {
         self.send(Command::MotorMove {
             channel: channel as u8,
             position_m: position_m as f32,
@@ -328,13 +330,13 @@ impl Runner {
         })
     }
 
-    fn winding_m(&self, channel: usize) -> f64 {
+    pub(crate) fn winding_m(&self, channel: usize) -> f64 {
         (f64::from(self.motors[channel].angle_rad()) * self.capstan_m[channel]).max(0.0)
     }
 
     /// One control period; `physics` false holds the robot's world still (a set-up wait
     /// while nothing moves: only the controller, motors and temperatures advance).
-    fn tick(&mut self, physics: bool) -> Result<()> {
+    pub(crate) fn tick(&mut self, physics: bool) -> Result<()> {
         self.now = self.now.plus_us(10_000);
         // The host's side: the watchdog fed, every heater lease renewed.
         self.send(Command::Heartbeat)?;
@@ -403,7 +405,7 @@ impl Runner {
         Ok(())
     }
 
-    fn time_s(&self) -> f64 {
+    pub(crate) fn time_s(&self) -> f64 {
         self.now.as_us() as f64 * 1e-6
     }
 
@@ -451,7 +453,7 @@ impl Runner {
     }
 
     /// Steps until the robot is still, for at most [`SETTLE_MAX_S`].
-    fn settle(&mut self) -> Result<()> {
+    pub(crate) fn settle(&mut self) -> Result<()> {
         let end = self.time_s() + SETTLE_MAX_S;
         self.run_until("settle", true, |r| r.time_s() >= end || r.robot.is_still(0.002))
     }
@@ -475,9 +477,9 @@ pub enum Observation<'a> {
 /// An observer of a run (drawing, recording); an error it returns stops the run.
 pub type Observer<'a> = dyn FnMut(Observation<'_>, &Robot) -> Result<()> + 'a;
 
-/// [`run_gait`], showing `observe` each set-up step and cycle as it ends and every 0.1 s
-/// sample of the gait.
-pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_>) -> Result<(GaitReport, Runner)> {
+/// Builds the robot for `run`'s gait and sequences its set-up (stand, contract or bend,
+/// zero the motors, soften the gait's joints, settle): the state a gait starts from.
+pub(crate) fn prepare(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_>) -> Result<(Runner, Layout)> {
     if run.cycles == 0 {
         return Err(invalid("cycles must be at least 1"));
     }
@@ -580,6 +582,13 @@ pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer
     r.soften(GAIT_HEATER)?;
     r.settle()?;
     observe(Observation::Stage("gait joints soft", r.time_s()), &r.robot)?;
+    Ok((r, layout))
+}
+
+/// [`run_gait`], showing `observe` each set-up step and cycle as it ends and every 0.1 s
+/// sample of the gait.
+pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_>) -> Result<(GaitReport, Runner)> {
+    let (mut r, layout) = prepare(file, run, observe)?;
     let setup_s = r.time_s();
     r.send(Command::Gait {
         gait: run.gait,

@@ -9,15 +9,20 @@
 //!   friction for the feet (a contact-modification hook), two walls for inching.
 //! * [`gait`]: the adapter from the `reconf-control` controller (its walking, crawling and
 //!   inching sequencers) to the robot, the set-up sequences and the per-cycle report.
+//! * [`locomotion`]: the walking robot under a policy's tendon commands at 10 Hz, with a
+//!   design (leg stiffness, gait displacement and timing) per episode: the core of the
+//!   `reconf/QuadrupedLocomotion-v0` environment.
 //!
 //! Units: SI inside (m, s, N, J, rad); the report gives mm, mm/s, deg and J as its keys say.
 
 pub mod error;
 pub mod file;
 pub mod gait;
+pub mod locomotion;
 pub mod robot;
 
 pub use error::{Result, RobotError};
 pub use file::RobotFile;
 pub use gait::{CycleReport, GaitReport, GaitRun, Layout, Observation, run_gait, run_gait_observed};
+pub use locomotion::{BaseGait, Locomotion, LocomotionConfig, LocomotionStep};
 pub use robot::Robot;

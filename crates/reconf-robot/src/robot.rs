@@ -14,7 +14,7 @@ use reconf_origami::{ElasticModel, ModuleGeometry};
 use reconf_sim::chain::groups::{LINKS, PLATES, WORLD};
 use reconf_sim::chain::npose;
 use reconf_sim::config::{ModuleMass, PHYSICS_DT_S, Routing, SolverSettings, TendonDrive};
-use reconf_sim::sim::{DRIFT_REFINE_M, SPEED_REFINE_M_S, new_world, refine_substeps};
+use reconf_sim::sim::{DRIFT_REFINE_M, new_world, refine_substeps};
 use reconf_sim::{Chain, ChainSpec};
 
 use crate::error::{Result, RobotError, invalid};
@@ -26,6 +26,13 @@ pub const MODULES_PER_LEG: usize = 4;
 pub const CENTRAL_SVJS: usize = 2 * 2 * 3;
 /// The legs in motor-channel order: front left, front right, rear left, rear right.
 pub const LEG_NAMES: [&str; 4] = ["FL", "FR", "RL", "RR"];
+/// Plate speed relative to its leg's body above which the physics refines its substeps. The
+/// arm's 0.1 m/s (`reconf_sim::sim::SPEED_REFINE_M_S`) anticipates a buckling snap; a
+/// walking leg swings past it every step (its foot at about 0.2 m/s), and refining those
+/// swings took half the steps at 4-16x the substeps. Link drift still refines at its own
+/// threshold. At 0.3 m/s walking and crawling keep their calibrated speeds (25.0 and 22.2
+/// mm/s over 10 cycles, against 23.8 and 22.2) at 1.6-1.9x less wall time.
+const LEG_SPEED_REFINE_M_S: f64 = 0.3;
 /// Natural frequency of contacts with the ground and walls, Hz (rapier's default is 60).
 const STATIC_CONTACT_HZ: f64 = 300.0;
 /// Natural frequency of contacts between moving parts, Hz (rapier's default is 30).
@@ -153,6 +160,27 @@ pub struct Robot {
     substeps: usize,
     steps: u64,
     walls: bool,
+}
+
+impl Clone for Robot {
+    /// A copy that runs on from the same state ([`reconf_sim::sim::clone_world`]).
+    fn clone(&self) -> Self {
+        Self {
+            file: self.file.clone(),
+            world: reconf_sim::sim::clone_world(&self.world),
+            front: self.front,
+            rear: self.rear,
+            guide: self.guide,
+            curve: self.curve.clone(),
+            central: self.central,
+            central_work_j: self.central_work_j,
+            legs: self.legs.clone(),
+            hooks: self.hooks.clone(),
+            substeps: self.substeps,
+            steps: self.steps,
+            walls: self.walls,
+        }
+    }
 }
 
 impl std::fmt::Debug for Robot {
@@ -410,6 +438,40 @@ impl Robot {
         })
     }
 
+    /// Sets the three SVJ stiffnesses of module `module` of leg `leg` (N·m/rad); they act
+    /// while the joints are soft.
+    pub fn set_module_stiffness(&mut self, leg: usize, module: usize, stiffness_nm_per_rad: f64) -> Result<()> {
+        let soft = self.file.legs.soft_stiffness_nm_per_rad;
+        let chain = self.legs.get_mut(leg).ok_or_else(|| invalid(format!("no leg {leg}")))?;
+        let n = chain.spec().modules.len();
+        if module >= n {
+            return Err(invalid(format!("no module {module} on a leg of {n}")));
+        }
+        let mut k = vec![soft; 3 * n];
+        k[3 * module..3 * module + 3].fill(stiffness_nm_per_rad);
+        chain.set_stiffness(&k)?;
+        Ok(())
+    }
+
+    /// Roll and pitch of the front and rear bodies, rad (x-y-z Euler angles).
+    pub fn body_tilt_rad(&self) -> [[f64; 2]; 2] {
+        [self.front, self.rear].map(|h| {
+            self.world.bodies.get(h).map_or([0.0; 2], |b| {
+                let e = npose(b.position()).euler_xyz();
+                [e[0], e[1]]
+            })
+        })
+    }
+
+    /// The smaller of the two bodies' up axes' vertical components: 1 upright, 0 on its side.
+    pub fn uprightness(&self) -> f64 {
+        [self.front, self.rear]
+            .iter()
+            .filter_map(|h| self.world.bodies.get(*h))
+            .map(|b| npose(b.position()).rotation.column(2)[2])
+            .fold(1.0, f64::min)
+    }
+
     /// Lowest point of any plate body's origin (a foot or plate through the ground shows
     /// here), m.
     pub fn lowest_plate_z_m(&self) -> f64 {
@@ -473,7 +535,7 @@ impl Robot {
         if let Some(j) = self.world.impulse_joints.get_mut(self.guide, false) {
             j.data.set_motor(JointAxis::LinX, target, 0.0, stiff, damp);
         }
-        let load = self.legs.iter().map(|c| c.load(DRIFT_REFINE_M, SPEED_REFINE_M_S)).fold(0.0, f64::max);
+        let load = self.legs.iter().map(|c| c.load(DRIFT_REFINE_M, LEG_SPEED_REFINE_M_S)).fold(0.0, f64::max);
         refine_substeps(&mut self.world, self.substeps, load);
         self.world.step_with_events(&self.hooks, &());
         self.steps += 1;

@@ -643,11 +643,15 @@ impl Chain {
         let mut kinetic = 0.0;
         s.kinematics_lost = None;
         let mut below = below0;
+        let parent = world.bodies.get(self.parent);
         for k in 0..n {
             let Some(body) = world.bodies.get(self.plates[k]) else { continue };
             let x = *body.position();
             let v = body.linvel();
-            max_speed = max_speed.max(v.length());
+            // Relative to the body the chain hangs from: a leg carried along by a walking
+            // robot is not a snapping stack (on a fixed base this is the plate's speed).
+            let carried = parent.map_or(Vector::ZERO, |p| p.velocity_at_point(x.translation));
+            max_speed = max_speed.max((v - carried).length());
             kinetic += body.kinetic_energy();
             let f = &self.frames[k];
             let g = &self.spec.modules[k];

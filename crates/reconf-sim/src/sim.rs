@@ -75,6 +75,28 @@ pub fn new_world(gravity: bool, solver: &crate::config::SolverSettings) -> Physi
     world
 }
 
+/// A copy of `world` to run on from the same state (bodies, colliders, joints, contacts and
+/// their warm-start impulses, islands). The pipelines are scratch space and start empty, so
+/// every copy of one snapshot steps alike: the way an environment restarts episodes from a
+/// prepared state without repeating the preparation.
+pub fn clone_world(world: &PhysicsWorld) -> PhysicsWorld {
+    PhysicsWorld {
+        gravity: world.gravity,
+        integration_parameters: world.integration_parameters,
+        physics_pipeline: PhysicsPipeline::new(),
+        collision_pipeline: CollisionPipeline::new(),
+        islands: world.islands.clone(),
+        broad_phase: world.broad_phase.clone(),
+        narrow_phase: world.narrow_phase.clone(),
+        bodies: world.bodies.clone(),
+        colliders: world.colliders.clone(),
+        impulse_joints: world.impulse_joints.clone(),
+        multibody_joints: world.multibody_joints.clone(),
+        soft_bodies: world.soft_bodies.clone(),
+        ccd_solver: world.ccd_solver.clone(),
+    }
+}
+
 /// Substeps for the next physics step given the hardest chain's `load` (link drift and
 /// plate speed in units of the refinement thresholds): 4 times `base`, up to 16 times as
 /// the load grows, back to `base` once it is under half. Rigid links drift under heavy

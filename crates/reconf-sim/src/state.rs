@@ -59,7 +59,8 @@ pub struct SimState {
     pub energy_j: f64,
     /// Kinetic energy of the plates, J.
     pub kinetic_j: f64,
-    /// Fastest plate by its reported velocity, m/s.
+    /// Fastest plate by its reported velocity relative to the body the chain hangs from (a
+    /// fixed base: the plate's own velocity), m/s.
     pub max_speed_m_s: f64,
     /// Fastest plate by how far its origin moved in the last step, m/s.
     pub max_motion_m_s: f64,

@@ -26,7 +26,9 @@ BOUNDS = (0.4, 2.5)
 
 @dataclass
 class DesignDistribution:
-    """``N(mean + goal_gain @ x, diag(std^2))`` over ``n`` stiffnesses (N·m/rad)."""
+    """``N(mean + goal_gain @ x, diag(std^2))`` over ``n`` design parameters: stiffnesses
+    (N·m/rad) by default, or any entries with their own ``bounds`` (a ``(lo, hi)`` pair for
+    all, or two arrays of ``n``; the quadruped's design mixes stiffness, mm, s and mm/s)."""
 
     mean: np.ndarray
     std: np.ndarray
@@ -44,7 +46,7 @@ class DesignDistribution:
         """The thesis's start: a random mean within the bounds and a spread that covers them
         (a quarter of the range)."""
         rng = np.random.default_rng(seed)
-        lo, hi = kw.get("bounds", BOUNDS)
+        lo, hi = (np.broadcast_to(np.asarray(b, float), (n,)) for b in kw.get("bounds", BOUNDS))
         return cls(
             mean=rng.uniform(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo), n),
             std=np.full(n, 0.25 * (hi - lo)),
@@ -66,24 +68,35 @@ class DesignDistribution:
         dev = w - mu
         g_mean = (a[:, None] * dev).mean(axis=0)
         g_std = (a[:, None] * (dev**2 - self.std[None, :] ** 2) / self.std[None, :]).mean(axis=0)
-        lo, hi = self.bounds
-        self.mean = np.clip(self.mean + self.lr_mean * g_mean, lo, hi)
-        self.std = np.clip(self.std + self.lr_std * g_std, self.min_std, 0.5 * (hi - lo))
+        lo, hi = self._lo_hi()
+        span = hi - lo
+        # Step sizes scale with each entry's range (for stiffness, 0.4-2.5 N·m/rad, the
+        # thesis's settings are unchanged: its range is the reference).
+        scale = span / (BOUNDS[1] - BOUNDS[0])
+        self.mean = np.clip(self.mean + self.lr_mean * scale * g_mean, lo, hi)
+        self.std = np.clip(self.std + self.lr_std * scale * g_std, self.min_std * scale, 0.5 * span)
         if self.goal_conditioned:
             g_gain = (a[:, None, None] * dev[:, :, None] * x[:, None, :]).mean(axis=0)
-            self.goal_gain = np.clip(self.goal_gain + self.lr_gain * g_gain, -(hi - lo), hi - lo)
+            self.goal_gain = np.clip(self.goal_gain + self.lr_gain * g_gain, -span[:, None], span[:, None])
         self.history.append(
             {"episodes": int(len(r)), "mean_return": float(r.mean()), "mean": self.mean.tolist(), "std": self.std.tolist()}
         )
 
+    def _lo_hi(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self.bounds
+        n = len(self.mean)
+        return np.broadcast_to(np.asarray(lo, float), (n,)).copy(), np.broadcast_to(np.asarray(hi, float), (n,)).copy()
+
     def to_json(self) -> dict[str, Any]:
+        lo, hi = self.bounds
+        scalar = np.ndim(lo) == 0
         return {
-            "unit": "N·m/rad",
+            "unit": "N·m/rad" if scalar else "per entry",
             "mean": self.mean.tolist(),
             "std": self.std.tolist(),
             "goal_gain": self.goal_gain.tolist(),
             "goal_conditioned": self.goal_conditioned,
-            "bounds": list(self.bounds),
+            "bounds": [float(lo), float(hi)] if scalar else [np.asarray(lo, float).tolist(), np.asarray(hi, float).tolist()],
         }
 
     @classmethod
@@ -93,7 +106,7 @@ class DesignDistribution:
             std=np.asarray(d["std"], float),
             goal_gain=np.asarray(d["goal_gain"], float),
             goal_conditioned=bool(d.get("goal_conditioned", False)),
-            bounds=tuple(d.get("bounds", BOUNDS)),
+            bounds=tuple(np.asarray(b, float) if np.ndim(b) else float(b) for b in d.get("bounds", BOUNDS)),
         )
 
     def save(self, path: str) -> None:
