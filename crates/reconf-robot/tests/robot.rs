@@ -171,9 +171,10 @@ fn crawling_on_one_side_turns_the_robot() {
         };
         let (report, runner) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{mask:#b}: {e}"));
         for leg in 0..4 {
-            // Windings since the set-up (which bent module 1 with the same tendon).
-            let first = runner.samples.first().map_or(0.0, |s| s.tendons_m[leg]);
-            let pulled = runner.samples.iter().map(|s| s.tendons_m[leg] - first).fold(0.0, f64::max);
+            // The range the winding swept during the gait (the set-up bent module 1 with the
+            // same tendon, so the absolute winding does not start at 0).
+            let w = runner.samples.iter().map(|s| s.tendons_m[leg]);
+            let pulled = w.clone().fold(f64::MIN, f64::max) - w.fold(f64::MAX, f64::min);
             let actuated = mask & (1 << leg) != 0;
             assert_eq!(pulled > 0.5 * run.displacement_m, actuated, "leg {leg}: pulled {:.2} mm", pulled * 1e3);
         }
