@@ -185,7 +185,7 @@ pub struct GaitRun {
     /// Tendon displacement of an actuated leg, m.
     pub displacement_m: f64,
     /// Legs the gait actuates, as `reconf_protocol::legs` masks them (bit `i` = leg `i` of
-    /// [`crate::LEG_NAMES`]); the others hold still with their gait joints rigid. One side
+    /// [`crate::robot::LEG_NAMES`]); the others hold still with their gait joints rigid. One side
     /// only turns the robot.
     pub legs: u8,
 }
