@@ -656,8 +656,7 @@ impl Snapshot {
         let forward = d.x * c + d.y * s;
         let lateral = -d.x * s + d.y * c;
         let dt = (self.t - from.t).max(1e-9);
-        let pi = std::f64::consts::PI;
-        let turn = (self.heading - from.heading + pi).rem_euclid(2.0 * pi) - pi;
+        let turn = crate::robot::heading_change_rad(from.heading, self.heading);
         CycleReport {
             distance_mm: forward * 1e3,
             speed_mm_s: forward * 1e3 / dt,

@@ -348,11 +348,10 @@ impl Locomotion {
         Ok(LocomotionStep { terms, fallen, forward_mm })
     }
 
-    /// The heading's change since the episode started, rad (in (-pi, pi]).
+    /// The heading's change since the episode started, rad (in [-pi, pi)).
     pub fn heading_change_rad(&self) -> f64 {
         let (_, heading) = self.runner.robot.heading();
-        let pi = std::f64::consts::PI;
-        (heading - self.heading0 + pi).rem_euclid(2.0 * pi) - pi
+        crate::robot::heading_change_rad(self.heading0, heading)
     }
 
     /// Writes the observation ([`OBSERVATION_LEN`] entries, named by

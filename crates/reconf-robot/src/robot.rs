@@ -26,6 +26,12 @@ pub const MODULES_PER_LEG: usize = 4;
 pub const CENTRAL_SVJS: usize = 2 * 2 * 3;
 /// The legs in motor-channel order: front left, front right, rear left, rear right.
 pub const LEG_NAMES: [&str; 4] = ["FL", "FR", "RL", "RR"];
+/// The turn from heading `from` to `to`, rad, in [-pi, pi).
+pub(crate) fn heading_change_rad(from: f64, to: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    (to - from + pi).rem_euclid(2.0 * pi) - pi
+}
+
 /// Plate speed relative to its leg's body above which the physics refines its substeps. The
 /// arm's 0.1 m/s (`reconf_sim::sim::SPEED_REFINE_M_S`) anticipates a buckling snap; a
 /// walking leg swings past it every step (its foot at about 0.2 m/s), and refining those
