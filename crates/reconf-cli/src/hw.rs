@@ -210,10 +210,16 @@ struct GaitArgs {
     /// Number of cycles.
     #[arg(long, default_value_t = 3)]
     cycles: u16,
-    /// Tendon displacement of an actuated leg (mm); defaults per gait.
+    /// Tendon displacement of an actuated leg (mm); defaults as `simulate-robot`'s (walk 5,
+    /// crawl 3, inch 25).
     #[arg(allow_hyphen_values = true, long, value_name = "MM")]
     displacement_mm: Option<f64>,
-    /// Motor speed (mm/s); defaults to the thesis's 18.6 (walk), 42.3 (crawl), 20 (inch).
+    /// Tendon displacement of the body motor where the gait pulls it (mm; inching contracts
+    /// the central body, default 50); walking and crawling keep the body still.
+    #[arg(allow_hyphen_values = true, long, value_name = "MM")]
+    body_displacement_mm: Option<f64>,
+    /// Motor speed (mm/s); defaults to the thesis's 18.6 (walk), 42.3 (crawl) and 25 (inch,
+    /// from the thesis's phase times).
     #[arg(allow_hyphen_values = true, long, value_name = "MM_PER_S")]
     speed_mm_s: Option<f64>,
     /// Legs the gait actuates (the others hold): one side only turns the robot.
@@ -589,15 +595,19 @@ fn heat(link: &mut Link, h: &HeatArgs, format: Format) -> Result<()> {
 }
 
 fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
-    let (gait, default_d_mm, default_v) = match g.gait {
-        GaitName::Walk => (Gait::Walk, 8.0, 18.6),
-        GaitName::Crawl => (Gait::Crawl, 30.0, 42.3),
-        GaitName::Inch => (Gait::Inch, 25.0, 20.0),
+    use reconf_robot::gait::{default_body_displacement_m, default_displacement_m, default_speed_m_s};
+    let gait = match g.gait {
+        GaitName::Walk => Gait::Walk,
+        GaitName::Crawl => Gait::Crawl,
+        GaitName::Inch => Gait::Inch,
     };
-    let d_mm = g.displacement_mm.unwrap_or(default_d_mm);
-    let v = g.speed_mm_s.unwrap_or(default_v);
+    // The board runs the gaits with the settings the simulation was calibrated with.
+    let d_mm = g.displacement_mm.unwrap_or(default_displacement_m(gait) * 1e3);
+    let body_mm = g.body_displacement_mm.unwrap_or(default_body_displacement_m(gait) * 1e3);
+    let v = g.speed_mm_s.unwrap_or(default_speed_m_s(gait) * 1e3);
     link.arm().map_err(hw_error)?;
-    link.start_gait(gait, g.cycles, (d_mm / 1000.0) as f32, (v / 1000.0) as f32, g.legs.mask()).map_err(hw_error)?;
+    let (d_m, body_m, v_m_s) = ((d_mm / 1000.0) as f32, (body_mm / 1000.0) as f32, (v / 1000.0) as f32);
+    link.start_gait(gait, g.cycles, d_m, body_m, v_m_s, g.legs.mask()).map_err(hw_error)?;
     let cycle_s = f64::from(reconf_hw::gait_cycle_s(gait));
     let started = Instant::now();
     let end =
@@ -612,6 +622,7 @@ fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
             "gait": format!("{:?}", g.gait).to_lowercase(),
             "cycles": g.cycles,
             "displacement_mm": d_mm,
+            "body_displacement_mm": body_mm,
             "speed_mm_s": v,
             "legs": format!("{:?}", g.legs).to_lowercase(),
             "took_s": (took * 100.0).round() / 100.0,
@@ -797,6 +808,7 @@ mod tests {
                 gait: GaitName::Walk,
                 cycles: 0,
                 displacement_mm: None,
+                body_displacement_mm: None,
                 speed_mm_s: None,
                 legs: LegSet::All,
             }),
@@ -816,6 +828,7 @@ mod tests {
             gait: GaitName::Crawl,
             cycles: 1,
             displacement_mm: Some(10.0),
+            body_displacement_mm: None,
             speed_mm_s: None,
             legs: LegSet::Left,
         })))

@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use reconf_protocol::Gait;
 use reconf_record::RobotRecorder;
 use reconf_record::foxglove::Level;
-use reconf_robot::gait::{Sample, default_displacement_m, default_speed_m_s};
+use reconf_robot::gait::{Sample, default_body_displacement_m, default_displacement_m, default_speed_m_s};
 use reconf_robot::{CycleReport, GaitReport, GaitRun, Observation, RobotError, RobotFile, run_gait_observed};
 use serde_json::json;
 
@@ -47,14 +47,18 @@ pub struct RobotArgs {
     /// Gait cycles to run (1.8 s walking and crawling, 7.0 s inching).
     #[arg(long, default_value_t = 3)]
     pub cycles: u16,
-    /// Motor (tendon) speed, mm/s; default the thesis's (walk 18.6, crawl 42.3; inch 10,
-    /// not printed).
+    /// Motor (tendon) speed, mm/s; default the thesis's (walk 18.6, crawl 42.3; inch 25,
+    /// from its phase times).
     #[arg(long, value_name = "MM_S")]
     pub motor_speed_mm_s: Option<f64>,
-    /// Tendon displacement of an actuated leg (and, inching, the body), mm; default walk 5,
-    /// crawl 3, inch 25 (the thesis does not print them).
+    /// Tendon displacement of an actuated leg, mm; default walk 5, crawl 3, inch 25 (the
+    /// thesis does not print them).
     #[arg(long, value_name = "MM")]
     pub displacement_mm: Option<f64>,
+    /// Tendon displacement of the body motor, mm: inching contracts the central body by it
+    /// (default 50 of its 58 mm); walking and crawling keep the body still (default 0).
+    #[arg(long, value_name = "MM")]
+    pub body_displacement_mm: Option<f64>,
     /// Legs the gait actuates (the others hold still, their gait joints rigid). One side only
     /// turns the robot: crawling on the left legs turns it right by about 7 deg per cycle.
     #[arg(long, value_enum, default_value_t = crate::hw::LegSet::All)]
@@ -100,7 +104,9 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     let gait = gait_of(args.gait);
     let speed_m_s = args.motor_speed_mm_s.map_or(default_speed_m_s(gait), |v| v * 1e-3);
     let displacement_m = args.displacement_mm.map_or(default_displacement_m(gait), |v| v * 1e-3);
-    let run = GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m, legs: args.legs.mask() };
+    let body_displacement_m = args.body_displacement_mm.map_or(default_body_displacement_m(gait), |v| v * 1e-3);
+    let run =
+        GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m, body_displacement_m, legs: args.legs.mask() };
     let mut recorder: Option<RobotRecorder> = None;
     let mut record_failure: Option<anyhow::Error> = None;
     if args.record.is_some() {
@@ -120,6 +126,7 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
                     ("cycles".to_string(), args.cycles.to_string()),
                     ("motor_speed_mm_s".to_string(), format!("{}", speed_m_s * 1e3)),
                     ("displacement_mm".to_string(), format!("{}", displacement_m * 1e3)),
+                    ("body_displacement_mm".to_string(), format!("{}", body_displacement_m * 1e3)),
                 ]);
                 let r = RobotRecorder::create(path, args.record_opts.options(), robot, meta)
                     .map_err(|e| anyhow::Error::new(e).context(format!("recording to {}", path.display())))?;
@@ -172,7 +179,7 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         plot(path, &report, &runner.samples)?;
     }
-    print(&render(&report, args.format, speed_m_s, displacement_m, &format!("{:?}", args.legs).to_lowercase())?)
+    print(&render(&report, args.format, &run, &format!("{:?}", args.legs).to_lowercase())?)
 }
 
 /// The report's rows: each cycle by number, then `overall`.
@@ -194,7 +201,8 @@ fn values(c: &CycleReport) -> [f64; 7] {
     ]
 }
 
-fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f64, legs: &str) -> Result<String> {
+fn render(report: &GaitReport, format: Format, run: &GaitRun, legs: &str) -> Result<String> {
+    let (speed_m_s, displacement_m) = (run.speed_m_s, run.displacement_m);
     let mut out = String::new();
     match format {
         Format::Json => {
@@ -203,6 +211,7 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
             let mut doc = serde_json::to_value(report)?;
             doc["motor_speed_mm_s"] = json!((speed_m_s * 1e6).round() / 1e3);
             doc["displacement_mm"] = json!((displacement_m * 1e6).round() / 1e3);
+            doc["body_displacement_mm"] = json!((run.body_displacement_m * 1e6).round() / 1e3);
             doc["legs"] = json!(legs);
             writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
         }
@@ -219,11 +228,16 @@ fn render(report: &GaitReport, format: Format, speed_m_s: f64, displacement_m: f
         Format::Table => {
             writeln!(
                 out,
-                "{} ({} legs) at {:.1} mm/s, {:.1} mm per pull; set-up {:.1} s (simulated)",
+                "{} ({} legs) at {:.1} mm/s, {:.1} mm per pull{}; set-up {:.1} s (simulated)",
                 report.gait,
                 legs,
                 speed_m_s * 1e3,
                 displacement_m * 1e3,
+                if run.body_displacement_m > 0.0 {
+                    format!(", body {:.1} mm", run.body_displacement_m * 1e3)
+                } else {
+                    String::new()
+                },
                 report.setup_s
             )?;
             writeln!(

@@ -81,6 +81,9 @@ fn bad_input_exits_2_with_the_reason() {
     let (code, _, err) = run(&["--gait", "walk", "--robot", file.to_str().unwrap_or_default()]);
     assert_eq!(code, 2);
     assert!(err.contains("legs.soft_stiffness_nm_per_rad"), "{err}");
+    let (code, _, err) = run(&["--gait", "inch", "--body-displacement-mm", "0"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("body displacement"), "{err}");
     let (code, _, err) = run(&["--gait", "walk", "--plot", "x.txt"]);
     assert_eq!(code, 2);
     assert!(err.contains(".svg"), "{err}");

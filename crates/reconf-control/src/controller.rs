@@ -334,10 +334,10 @@ impl Controller {
                 })?;
                 Ok(ReplyData::Done)
             }
-            Command::Gait { gait, cycles, displacement_m, speed_m_s, legs } => {
+            Command::Gait { gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs } => {
                 self.gate()?;
                 self.sequencer
-                    .start_gait(gait, cycles, displacement_m, speed_m_s, legs, &self.motors, now)
+                    .start_gait(gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs, &self.motors, now)
                     .map_err(sequence_error)?;
                 Ok(ReplyData::Done)
             }

@@ -120,6 +120,7 @@ struct GaitRun {
     gait: Gait,
     cycles: u16,
     displacement_m: f32,
+    body_displacement_m: f32,
     speed_m_s: f32,
     legs: u8,
     cycle: u16,
@@ -183,13 +184,15 @@ impl Sequencer {
     }
 
     /// Starts a gait after checking its parameters against the motors' limits. Only the
-    /// legs in the mask `legs` ([`legs`]) move; the others hold where they are.
+    /// legs in the mask `legs` ([`legs`]) move; the others hold where they are. The body
+    /// motor pulls to `body_displacement_m` (checked only where the gait pulls it).
     #[allow(clippy::too_many_arguments, reason = "the fields of Command::Gait, plus the channels and the clock")]
     pub fn start_gait(
         &mut self,
         gait: Gait,
         cycles: u16,
         displacement_m: f32,
+        body_displacement_m: f32,
         speed_m_s: f32,
         legs: u8,
         motors: &[MotorChannel; N_MOTORS],
@@ -198,11 +201,17 @@ impl Sequencer {
         if motors.iter().any(|m| !m.is_homed()) {
             return Err(SequenceError::NotHomed);
         }
+        let body = usize::from(motor::BODY);
+        let pulls_body = gait_phases(gait).iter().any(|p| p.actions[body] == Action::Pull);
         let ok = cycles >= 1
             && motors
                 .iter()
                 .all(|m| m.validate_move(displacement_m, speed_m_s).is_ok() && m.validate_move(0.0, speed_m_s).is_ok())
             && displacement_m > 0.0
+            && body_displacement_m.is_finite()
+            && body_displacement_m >= 0.0
+            && (!pulls_body
+                || (body_displacement_m > 0.0 && motors[body].validate_move(body_displacement_m, speed_m_s).is_ok()))
             && legs != 0
             && legs & !legs::ALL == 0;
         if !ok {
@@ -212,6 +221,7 @@ impl Sequencer {
             gait,
             cycles,
             displacement_m,
+            body_displacement_m,
             speed_m_s,
             legs,
             cycle: 0,
@@ -315,6 +325,7 @@ fn step_gait(g: &mut GaitRun, now: Instant, motors: &mut [MotorChannel; N_MOTORS
             }
             let target = match action {
                 Action::Keep => continue,
+                Action::Pull if channel == usize::from(motor::BODY) => g.body_displacement_m,
                 Action::Pull => g.displacement_m,
                 Action::Release => 0.0,
             };

@@ -273,6 +273,7 @@ fn moves_need_a_zero_and_zeroing_refuses_during_a_sequence() {
         gait: reconf_protocol::Gait::Walk,
         cycles: 1,
         displacement_m: 0.01,
+        body_displacement_m: 0.0,
         speed_m_s: 0.0186,
         legs: reconf_protocol::legs::ALL,
     };

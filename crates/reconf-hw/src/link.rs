@@ -342,9 +342,18 @@ impl Link {
         self.set_heater(channel, HeaterMode::Off, Duration::ZERO)
     }
 
-    /// Starts a gait on the legs in the mask `legs` (`reconf_protocol::legs`).
-    pub fn start_gait(&mut self, gait: Gait, cycles: u16, displacement_m: f32, speed_m_s: f32, legs: u8) -> Result<()> {
-        self.expect_done(Command::Gait { gait, cycles, displacement_m, speed_m_s, legs })
+    /// Starts a gait on the legs in the mask `legs` (`reconf_protocol::legs`); the legs pull
+    /// `displacement_m`, the body motor (inching) `body_displacement_m`.
+    pub fn start_gait(
+        &mut self,
+        gait: Gait,
+        cycles: u16,
+        displacement_m: f32,
+        body_displacement_m: f32,
+        speed_m_s: f32,
+        legs: u8,
+    ) -> Result<()> {
+        self.expect_done(Command::Gait { gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs })
     }
 
     /// Starts the bistable tuning procedure.

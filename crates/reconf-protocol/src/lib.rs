@@ -35,7 +35,7 @@ pub use frame::{DecoderStats, FrameDecoder, FrameError, encode, encode_to_array}
 pub use message::*;
 
 /// Version byte at the start of every frame. Bump it on any incompatible message change.
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 
 /// Largest serialised message (version byte, postcard body and CRC), in bytes.
 pub const MAX_RAW_LEN: usize = 320;

@@ -104,8 +104,12 @@ pub enum Command {
         gait: Gait,
         /// Number of cycles, at least 1.
         cycles: u16,
-        /// Tendon displacement of an actuated leg or the body (m).
+        /// Tendon displacement of an actuated leg (m).
         displacement_m: f32,
+        /// Tendon displacement of the body motor where the gait pulls it (m): inching
+        /// contracts the central body much further than it collapses a leg's module 4.
+        /// Gaits that keep the body still ignore it; it must be finite and not negative.
+        body_displacement_m: f32,
         /// Motor (tendon) speed (m/s).
         speed_m_s: f32,
         /// Which legs the gait actuates ([`legs`]); not empty. The body motor is not masked.

@@ -31,12 +31,14 @@ fn command() -> impl Strategy<Value = Command> {
             any::<u16>(),
             finite(),
             finite(),
+            finite(),
             any::<u8>()
         )
-            .prop_map(|(gait, cycles, displacement_m, speed_m_s, legs)| Command::Gait {
+            .prop_map(|(gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs)| Command::Gait {
                 gait,
                 cycles,
                 displacement_m,
+                body_displacement_m,
                 speed_m_s,
                 legs
             }),

@@ -108,11 +108,16 @@ impl RobotRecorder {
         let mut ground = SceneEntity::new(Time::from_ns(t), WORLD_FRAME, "ground", false);
         ground.cubes.push(cube([0.0, 0.0, -0.0005], [2.0, 2.0, 0.001], GROUND));
         update.entities.push(ground);
-        if robot.has_walls() {
-            let half = 0.5e-3 * robot.file().contact.wall_gap_mm;
+        if let Some(w) = robot.walls() {
+            let n = w.left();
+            let half = 0.5 * w.gap_m + 0.005;
+            let turn = Quaternion { x: 0.0, y: 0.0, z: (0.5 * w.heading_rad).sin(), w: (0.5 * w.heading_rad).cos() };
             for (side, name) in [(1.0, "left_wall"), (-1.0, "right_wall")] {
                 let mut e = SceneEntity::new(Time::from_ns(t), WORLD_FRAME, name, false);
-                e.cubes.push(cube([0.0, side * (half + 0.005), 0.1], [2.0, 0.01, 0.2], WALL));
+                let at = [w.centre_m[0] + side * half * n[0], w.centre_m[1] + side * half * n[1], 0.1];
+                let mut wall = cube(at, [2.0, 0.01, 0.2], WALL);
+                wall.pose.orientation = turn;
+                e.cubes.push(wall);
                 update.entities.push(e);
             }
         }

@@ -198,3 +198,42 @@ fn bad_input_is_a_clear_error() {
     assert!(matches!(e, RecordError::Io(_)));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_robot_recording_draws_the_inching_walls_where_they_were_placed() {
+    use reconf_record::RobotRecorder;
+    use reconf_robot::gait::Sample;
+    use reconf_robot::{Robot, RobotFile};
+    let d = dir("walls");
+    let path = d.join("robot.mcap");
+    let mut robot = Robot::new(RobotFile::default(), [0.0; 4]).expect("robot");
+    let w = robot.place_walls().expect("a standing robot fits between the walls");
+    let meta = std::collections::BTreeMap::new();
+    let mut rec = RobotRecorder::create(&path, RecorderOptions::default(), &robot, meta).expect("create");
+    let com = robot.centre_of_mass();
+    let sample = Sample {
+        t_s: 0.1,
+        com_m: [com.x, com.y, com.z],
+        heading_rad: 0.0,
+        tendons_m: [0.0; 5],
+        feet_m: robot.feet_m(),
+        central_gap_m: robot.central().gap_m,
+    };
+    rec.record(&robot, &sample).expect("record");
+    rec.finish().expect("finish");
+    let bytes = std::fs::read(&path).expect("read");
+    let (_, _, data) = messages(&bytes).into_iter().find(|(t, _, _)| t == "/scene").expect("a scene");
+    let scene: serde_json::Value = serde_json::from_slice(&data).expect("json");
+    let entities = scene["entities"].as_array().expect("entities");
+    for (name, side) in [("left_wall", 1.0), ("right_wall", -1.0)] {
+        let wall = entities.iter().find(|e| e["id"] == name).unwrap_or_else(|| panic!("no {name}"));
+        let at = &wall["cubes"][0]["pose"]["position"];
+        let n = w.left();
+        let off = side * (0.5 * w.gap_m + 0.005);
+        for (k, want) in [("x", w.centre_m[0] + off * n[0]), ("y", w.centre_m[1] + off * n[1])] {
+            let got = at[k].as_f64().unwrap_or(f64::NAN);
+            assert!((got - want).abs() < 1e-9, "{name} {k}: {got} vs {want}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

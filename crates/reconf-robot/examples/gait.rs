@@ -1,9 +1,9 @@
 //! Runs one gait with the default robot and prints the report as JSON:
-//! `cargo run --release -p reconf-robot --example gait -- walk 3 [ROBOT.toml|-] [MM]`;
+//! `cargo run --release -p reconf-robot --example gait -- walk 3 [ROBOT.toml|-] [MM] [BODY_MM]`;
 //! `LEGS=left` or `LEGS=right` actuates one side only.
 
 use reconf_protocol::Gait;
-use reconf_robot::gait::{default_displacement_m, default_speed_m_s};
+use reconf_robot::gait::{default_body_displacement_m, default_displacement_m, default_speed_m_s};
 use reconf_robot::{GaitRun, Observation, Robot, RobotFile, run_gait_observed};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -26,6 +26,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .get(4)
             .and_then(|s| s.parse::<f64>().ok())
             .map_or(default_displacement_m(gait), |d| d * 1e-3),
+        body_displacement_m: args
+            .get(5)
+            .and_then(|s| s.parse::<f64>().ok())
+            .map_or(default_body_displacement_m(gait), |d| d * 1e-3),
         legs: match std::env::var("LEGS").as_deref() {
             Ok("left") => reconf_protocol::legs::LEFT,
             Ok("right") => reconf_protocol::legs::RIGHT,
@@ -58,6 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 s.feet_m.map(|f| f.map(|x| (x * 1e3).round()))
             );
         }
+    }
+    if let Some(w) = runner.robot().walls() {
+        let feet = runner.robot().feet_m().map(|f| (w.offset_m([f[0], f[1]]) * 1e4).round() / 10.0);
+        eprintln!("walls {w:?}; feet {feet:?} mm from the corridor's centre line");
     }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -37,7 +37,9 @@ pub struct BodySpec {
     pub rear_mass_kg: f64,
     /// Length of each body along the walking direction, mm (assumed).
     pub length_mm: f64,
-    /// Width, mm; the legs hang under its side edges (assumed).
+    /// Width, mm; the legs hang under its side edges (calibrated: at 110 the released legs of
+    /// the inching robot span 455 mm and press the thesis's walls, 450 mm apart, by 2.5 mm
+    /// each; at 100 they span 445 and never touch them).
     pub width_mm: f64,
     /// Height, mm (assumed).
     pub height_mm: f64,
@@ -45,7 +47,7 @@ pub struct BodySpec {
 
 impl Default for BodySpec {
     fn default() -> Self {
-        BodySpec { front_mass_kg: 0.55, rear_mass_kg: 0.15, length_mm: 80.0, width_mm: 100.0, height_mm: 20.0 }
+        BodySpec { front_mass_kg: 0.55, rear_mass_kg: 0.15, length_mm: 80.0, width_mm: 110.0, height_mm: 20.0 }
     }
 }
 

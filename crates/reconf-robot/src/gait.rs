@@ -18,25 +18,37 @@ use crate::error::{Result, RobotError, invalid};
 use crate::file::RobotFile;
 use crate::robot::{CENTRAL_SVJS, Robot, leg_modules};
 
-/// The thesis's motor speeds (section 2.4.3), m/s; inching has none printed.
+/// The thesis's motor speeds (section 2.4.3), m/s. Inching has none printed; its phase
+/// times (body and rear legs pulled by t = 2.9 s, rear legs released by 4.1 s) need the
+/// leg's 25 mm in 1.2 s and the body's 50 mm in 2.9 s, so at least 21 mm/s: 25.
 pub fn default_speed_m_s(gait: Gait) -> f64 {
     match gait {
         Gait::Walk => 0.0186,
         Gait::Crawl => 0.0423,
-        Gait::Inch => 0.010,
+        Gait::Inch => 0.025,
     }
 }
 
-/// Default tendon displacement of an actuated leg (and, inching, the body), m (the thesis
-/// prints none): walking slants module 2 within its one-soft-joint range (about 6 mm before
-/// the facet closes); crawling bends module 2 by about 15 deg (3 mm: in this model larger
-/// pulls throw the robot forward by 100 mm and more per cycle); inching collapses module 4
-/// and contracts the body.
+/// Default tendon displacement of an actuated leg, m (the thesis prints none): walking
+/// slants module 2 within its one-soft-joint range (about 6 mm before the facet closes);
+/// crawling bends module 2 by about 15 deg (3 mm: in this model larger pulls throw the
+/// robot forward by 100 mm and more per cycle); inching collapses module 4 (its fold limit
+/// is at about 29 mm).
 pub fn default_displacement_m(gait: Gait) -> f64 {
     match gait {
         Gait::Walk => 0.005,
         Gait::Crawl => 0.003,
         Gait::Inch => 0.025,
+    }
+}
+
+/// Default tendon displacement of the body motor, m: inching contracts the central body by
+/// 50 mm of its 58 mm range (the thesis's robot moves about 60 mm per cycle, so its central
+/// body contracts nearly fully); walking and crawling keep the body still.
+pub fn default_body_displacement_m(gait: Gait) -> f64 {
+    match gait {
+        Gait::Inch => 0.050,
+        Gait::Walk | Gait::Crawl => 0.0,
     }
 }
 
@@ -184,6 +196,8 @@ pub struct GaitRun {
     pub speed_m_s: f64,
     /// Tendon displacement of an actuated leg, m.
     pub displacement_m: f64,
+    /// Tendon displacement of the body motor where the gait pulls it (inching), m.
+    pub body_displacement_m: f64,
     /// Legs the gait actuates, as `reconf_protocol::legs` masks them (bit `i` = leg `i` of
     /// [`crate::robot::LEG_NAMES`]); the others hold still with their gait joints rigid. One side
     /// only turns the robot.
@@ -492,6 +506,13 @@ pub(crate) fn prepare(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_
     if run.legs == 0 || run.legs & !reconf_protocol::legs::ALL != 0 {
         return Err(invalid(format!("leg mask {:#06b} must name one or more of the four legs", run.legs)));
     }
+    let body_ok = if run.gait == Gait::Inch { run.body_displacement_m > 0.0 } else { run.body_displacement_m >= 0.0 };
+    if !(run.body_displacement_m.is_finite() && body_ok && run.body_displacement_m <= 0.06) {
+        return Err(invalid(format!(
+            "body displacement {} mm must be in (0, 60] for inching and in [0, 60] otherwise",
+            run.body_displacement_m * 1e3
+        )));
+    }
     let settings = GaitSettings {
         walk_displacement_m: if run.gait == Gait::Walk {
             run.displacement_m
@@ -505,7 +526,7 @@ pub(crate) fn prepare(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_
         },
     };
     let layout = Layout::new(file, &settings)?;
-    let robot = Robot::new(file.clone(), run.gait == Gait::Inch, layout.leg_yaw_rad)?;
+    let robot = Robot::new(file.clone(), layout.leg_yaw_rad)?;
     let mut groups: Groups = Default::default();
     let all_legs = 0..4;
     let actuated = |leg: usize| run.legs & (1 << leg) != 0;
@@ -582,6 +603,14 @@ pub(crate) fn prepare(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_
     r.soften(GAIT_HEATER)?;
     r.settle()?;
     observe(Observation::Stage("gait joints soft", r.time_s()), &r.robot)?;
+    if run.gait == Gait::Inch {
+        // The thesis sets the prepared robot between the walls: collapse module 4 of every
+        // leg, place the walls along the robot, release, and the legs' return presses them.
+        r.pull(&legs, run.displacement_m, 0.01)?;
+        r.robot.place_walls()?;
+        r.pull(&legs, 0.0, 0.01)?;
+        observe(Observation::Stage("between the walls", r.time_s()), &r.robot)?;
+    }
     Ok((r, layout))
 }
 
@@ -594,6 +623,7 @@ pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer
         gait: run.gait,
         cycles: run.cycles,
         displacement_m: run.displacement_m as f32,
+        body_displacement_m: run.body_displacement_m as f32,
         speed_m_s: run.speed_m_s as f32,
         legs: run.legs,
     })?;

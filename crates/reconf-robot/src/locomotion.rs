@@ -211,6 +211,7 @@ impl Locomotion {
             cycles: 1,
             speed_m_s: default_speed_m_s(Gait::Walk),
             displacement_m: default_displacement_m(Gait::Walk),
+            body_displacement_m: 0.0,
             legs: legs::ALL,
         };
         let (start, _) = prepare(&file, &run, &mut |_, _| Ok(()))?;

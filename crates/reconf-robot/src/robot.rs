@@ -1,7 +1,7 @@
 //! The robot in the physics world: a front and a rear body on sliding guides, the central
 //! body as the guides' elastic, tendon-driven degree of freedom, four legs as
 //! [`reconf_sim::Chain`]s on the central tendon, the ground with directional friction for
-//! the feet and, for inching, two walls.
+//! the feet and, for inching, two walls placed beside the robot once it is set up.
 //!
 //! Frame: x forward (the walking direction), y left, z up, the ground at z = 0.
 
@@ -151,6 +151,32 @@ pub struct CentralState {
     pub locked_gap_m: Option<f64>,
 }
 
+/// The inching walls: two vertical planes `gap_m` apart, parallel to `heading_rad` and
+/// centred on the line through `centre_m` (x, y).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Walls {
+    /// A point half-way between the walls, m.
+    pub centre_m: [f64; 2],
+    /// Their direction (about z), rad.
+    pub heading_rad: f64,
+    /// Distance between them, m.
+    pub gap_m: f64,
+}
+
+impl Walls {
+    /// The unit normal of the left wall's face (+y when the heading is 0), pointing into the
+    /// corridor from the right wall.
+    pub fn left(&self) -> [f64; 2] {
+        [-self.heading_rad.sin(), self.heading_rad.cos()]
+    }
+
+    /// Signed distance of `p` (x, y) from the corridor's centre line, to the left, m.
+    pub fn offset_m(&self, p: [f64; 2]) -> f64 {
+        let n = self.left();
+        (p[0] - self.centre_m[0]) * n[0] + (p[1] - self.centre_m[1]) * n[1]
+    }
+}
+
 /// The robot in its world.
 pub struct Robot {
     file: RobotFile,
@@ -165,7 +191,7 @@ pub struct Robot {
     hooks: FootFriction,
     substeps: usize,
     steps: u64,
-    walls: bool,
+    walls: Option<Walls>,
 }
 
 impl Clone for Robot {
@@ -219,9 +245,9 @@ fn leg_mount(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
 
 impl Robot {
     /// Builds the robot standing on straight legs (every SVJ rigid-straight) just above
-    /// the ground, with walls for inching if `walls`, and the legs turned by `leg_yaw_rad`
-    /// (per leg, about the vertical; chosen by the gait layout).
-    pub fn new(file: RobotFile, walls: bool, leg_yaw_rad: [f64; 4]) -> Result<Self> {
+    /// the ground, with the legs turned by `leg_yaw_rad` (per leg, about the vertical; chosen
+    /// by the gait layout). There are no walls until [`Robot::place_walls`].
+    pub fn new(file: RobotFile, leg_yaw_rad: [f64; 4]) -> Result<Self> {
         file.validate()?;
         let solver = SolverSettings::default();
         let mut world = new_world(true, &solver);
@@ -267,18 +293,6 @@ impl Robot {
             .build();
         let fixed = world.insert_body(RigidBodyBuilder::fixed());
         world.insert_collider(ground, Some(fixed));
-        if walls {
-            let half = 0.5e-3 * file.contact.wall_gap_mm;
-            for side in [1.0, -1.0] {
-                let c = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::new(0.0, -side, 0.0)))
-                    .translation(Vector::new(0.0, side * half, 0.0))
-                    .collision_groups(InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And))
-                    .friction(friction)
-                    .build();
-                world.insert_collider(c, Some(fixed));
-            }
-        }
-
         let l = &file.legs;
         let mass = ModuleMass { plate_mass_kg: l.plate_mass_kg, link_mass_kg: l.link_mass_kg };
         let mut spec = ChainSpec {
@@ -331,7 +345,7 @@ impl Robot {
             hooks,
             substeps: solver.substeps,
             steps: 0,
-            walls,
+            walls: None,
         };
         robot.refresh(0.0);
         Ok(robot)
@@ -349,7 +363,61 @@ impl Robot {
 
     /// Whether the world has the inching walls.
     pub fn has_walls(&self) -> bool {
+        self.walls.is_some()
+    }
+
+    /// The inching walls, once placed.
+    pub fn walls(&self) -> Option<Walls> {
         self.walls
+    }
+
+    /// Places the inching walls the file's `contact.wall_gap_mm` apart, parallel to the
+    /// front body's heading and centred on the robot's centre of mass, as the thesis's
+    /// experimenter sets the prepared robot down between them (its legs collapsed, so that
+    /// released they press the walls). Refused, with the robot's span, if a plate would be
+    /// inside a wall, and if the walls are already there.
+    pub fn place_walls(&mut self) -> Result<Walls> {
+        if self.walls.is_some() {
+            return Err(invalid("the walls are already placed"));
+        }
+        let (_, heading) = self.heading();
+        let com = self.centre_of_mass();
+        let walls =
+            Walls { centre_m: [com.x, com.y], heading_rad: heading, gap_m: 1e-3 * self.file.contact.wall_gap_mm };
+        // How far the robot reaches to either side: each collider's extent across the
+        // corridor (an axis-aligned box in the walls' frame is exact along that axis).
+        let frame = Pose::from_parts(Vector::new(com.x, com.y, 0.0), DQuat::from_rotation_z(heading)).inverse();
+        let reach = self
+            .world
+            .colliders
+            .iter()
+            .filter(|(_, c)| c.parent().and_then(|h| self.world.bodies.get(h)).is_some_and(|b| b.is_dynamic()))
+            .map(|(_, c)| {
+                let aabb = c.shape().compute_aabb(&(frame * *c.position()));
+                aabb.maxs.y.max(-aabb.mins.y)
+            })
+            .fold(0.0, f64::max);
+        if reach >= 0.5 * walls.gap_m {
+            return Err(invalid(format!(
+                "the robot spans {:.0} mm across, the walls are {:.0} mm apart: collapse its legs before placing them",
+                2e3 * reach,
+                1e3 * walls.gap_m
+            )));
+        }
+        let fixed = self.world.insert_body(RigidBodyBuilder::fixed());
+        let n = walls.left();
+        for side in [1.0, -1.0] {
+            let half = 0.5 * walls.gap_m * side;
+            let c = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::new(-side * n[0], -side * n[1], 0.0)))
+                .translation(Vector::new(walls.centre_m[0] + half * n[0], walls.centre_m[1] + half * n[1], 0.0))
+                .collision_groups(InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And))
+                .friction(self.file.contact.friction)
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+                .build();
+            self.world.insert_collider(c, Some(fixed));
+        }
+        self.walls = Some(walls);
+        Ok(walls)
     }
 
     /// The rapier world (for drawing and recording).

@@ -3,8 +3,8 @@
 //! ground.
 
 use reconf_protocol::Gait;
-use reconf_robot::gait::{GaitSettings, default_displacement_m, default_speed_m_s};
-use reconf_robot::{GaitRun, Layout, RobotError, RobotFile, run_gait};
+use reconf_robot::gait::{GaitSettings, default_body_displacement_m, default_displacement_m, default_speed_m_s};
+use reconf_robot::{GaitRun, Layout, Robot, RobotError, RobotFile, run_gait};
 
 #[test]
 fn the_robot_file_refuses_bad_values_and_unknown_keys_by_name() {
@@ -37,13 +37,14 @@ fn the_layout_bends_module_1_outward_by_the_asked_angle() {
     }
 }
 
-fn check_run(gait: Gait, cycles: u16) {
+fn check_run(gait: Gait, cycles: u16) -> (reconf_robot::GaitReport, reconf_robot::gait::Runner) {
     let file = RobotFile::default();
     let run = GaitRun {
         gait,
         cycles,
         speed_m_s: default_speed_m_s(gait),
         displacement_m: default_displacement_m(gait),
+        body_displacement_m: default_body_displacement_m(gait),
         legs: reconf_protocol::legs::ALL,
     };
     let (report, runner) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{gait:?}: {e}"));
@@ -74,6 +75,7 @@ fn check_run(gait: Gait, cycles: u16) {
     assert!(report.lowest_plate_mm > -1.0, "{gait:?}: lowest plate {} mm", report.lowest_plate_mm);
     assert!(report.setup_s > 20.0, "{gait:?}: the set-up waits for the joints to soften");
     assert!(runner.robot().time_s() > report.overall.cycle_s);
+    (report, runner)
 }
 
 #[test]
@@ -94,6 +96,7 @@ fn bad_gait_settings_are_refused() {
         cycles: 0,
         speed_m_s: 0.0186,
         displacement_m: 0.005,
+        body_displacement_m: 0.0,
         legs: reconf_protocol::legs::ALL,
     };
     assert!(matches!(run_gait(&file, &run), Err(RobotError::Invalid(_))));
@@ -102,14 +105,47 @@ fn bad_gait_settings_are_refused() {
         cycles: 1,
         speed_m_s: 0.5,
         displacement_m: 0.005,
+        body_displacement_m: 0.0,
         legs: reconf_protocol::legs::ALL,
     };
     assert!(matches!(run_gait(&file, &run), Err(RobotError::Invalid(_))));
+    // Inching pulls the body: it needs a body displacement, within the motor's travel.
+    for body in [0.0, 0.07, f64::NAN] {
+        let run = GaitRun { gait: Gait::Inch, cycles: 1, speed_m_s: 0.025, body_displacement_m: body, ..run };
+        let e = run_gait(&file, &run).expect_err("refused");
+        assert!(e.to_string().contains("body displacement"), "{e}");
+    }
+}
+
+/// Inching (section 2.4.3): the set-up collapses module 4, sets the robot between the
+/// thesis's walls (450 mm apart) and releases it, so its legs press them; one cycle moves it
+/// forward (about 48 mm per cycle here, the thesis about 60) and straight.
+#[test]
+fn inching_between_the_walls_moves_forward() {
+    let (report, runner) = check_run(Gait::Inch, 1);
+    let walls = runner.robot().walls().expect("the set-up placed the walls");
+    assert!((walls.gap_m - 0.45).abs() < 1e-12);
+    let c = &report.overall;
+    assert!(c.distance_mm > 25.0, "inching moved {:.1} mm", c.distance_mm);
+    assert!(c.lateral_drift_mm.abs() < 10.0 && c.heading_change_deg.abs() < 5.0, "{c:?}");
+    // The released feet press the walls and none goes through one (the feet are the tips'
+    // outer faces; the soft contacts let a pressed face in by a few millimetres).
+    let offsets = runner.robot().feet_m().map(|f| walls.offset_m([f[0], f[1]]).abs() - 0.5 * walls.gap_m);
+    assert!(offsets.iter().all(|d| (-0.01..0.005).contains(d)), "feet from the walls: {offsets:?} m");
 }
 
 #[test]
-fn inching_runs_between_the_walls_without_instability() {
-    check_run(Gait::Inch, 1);
+fn walls_are_refused_where_the_robot_does_not_fit_and_placed_once() {
+    let mut narrow = RobotFile::default();
+    narrow.contact.wall_gap_mm = 100.0;
+    let mut robot = Robot::new(narrow, [0.0; 4]).expect("robot");
+    let e = robot.place_walls().expect_err("a 110 mm body between walls 100 mm apart");
+    assert!(e.to_string().contains("spans"), "{e}");
+    assert!(!robot.has_walls());
+    let mut robot = Robot::new(RobotFile::default(), [0.0; 4]).expect("robot");
+    let w = robot.place_walls().expect("standing, the robot fits");
+    assert!(w.offset_m(w.centre_m).abs() < 1e-12 && (w.left()[1] - 1.0).abs() < 1e-9, "{w:?}");
+    assert!(robot.place_walls().is_err(), "placed twice");
 }
 
 /// 100 cycles of each gait (several minutes): `cargo test --release -p reconf-robot -- --ignored`.
@@ -118,8 +154,9 @@ fn inching_runs_between_the_walls_without_instability() {
 fn a_hundred_cycles_of_each_gait() {
     for gait in [Gait::Walk, Gait::Crawl, Gait::Inch] {
         let started = std::time::Instant::now();
-        check_run(gait, 100);
-        eprintln!("{gait:?}: 100 cycles in {:.1} s", started.elapsed().as_secs_f64());
+        let (report, _) = check_run(gait, 100);
+        let per_cycle = report.overall.distance_mm / 100.0;
+        eprintln!("{gait:?}: 100 cycles in {:.1} s, {per_cycle:.1} mm per cycle", started.elapsed().as_secs_f64());
     }
 }
 
@@ -136,6 +173,7 @@ fn walking_and_crawling_move_forward_near_the_thesis_speeds() {
             cycles: 4,
             speed_m_s: default_speed_m_s(gait),
             displacement_m: default_displacement_m(gait),
+            body_displacement_m: default_body_displacement_m(gait),
             legs: reconf_protocol::legs::ALL,
         };
         let (report, _) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{gait:?}: {e}"));
@@ -167,6 +205,7 @@ fn crawling_on_one_side_turns_the_robot() {
             cycles: 1,
             speed_m_s: default_speed_m_s(Gait::Crawl),
             displacement_m: default_displacement_m(Gait::Crawl),
+            body_displacement_m: 0.0,
             legs: mask,
         };
         let (report, runner) = run_gait(&file, &run).unwrap_or_else(|e| panic!("{mask:#b}: {e}"));

@@ -217,10 +217,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-steps", type=int, default=100, help="episode length in 0.1 s steps")
     p.add_argument("--heading-per-rad", type=float, default=0.0,
                    help="penalty per radian turned from the start heading, every step (0: a gait may curve)")
+    p.add_argument("--robot", metavar="FILE.toml", help="robot file (default: the built-in calibrated robot)")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
+    env_kwargs = {"base_gait": a.base_gait, "max_steps": a.max_steps, "heading_per_rad": a.heading_per_rad}
+    if a.robot:
+        with open(a.robot, encoding="utf-8") as f:
+            env_kwargs["robot_toml"] = f.read()
     r = train(a.steps, a.out, a.design, a.seed, a.num_envs, a.n_steps, progress=not a.no_progress,
-              env_kwargs={"base_gait": a.base_gait, "max_steps": a.max_steps, "heading_per_rad": a.heading_per_rad})
+              env_kwargs=env_kwargs)
     print(json.dumps({k: r[k] for k in ("steps", "wall_s", "steps_per_s")} | {
         k: {m: r[k][m] for m in ("speed_mm_s", "energy_j_per_m", "falls", "heading_change_deg", "design")}
         for k in ("learned", "hand_walk", "hand_pattern_with_learned_design")}, indent=1))
