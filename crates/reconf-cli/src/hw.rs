@@ -606,8 +606,15 @@ fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
     let body_mm = g.body_displacement_mm.unwrap_or(default_body_displacement_m(gait) * 1e3);
     let v = g.speed_mm_s.unwrap_or(default_speed_m_s(gait) * 1e3);
     link.arm().map_err(hw_error)?;
-    let (d_m, body_m, v_m_s) = ((d_mm / 1000.0) as f32, (body_mm / 1000.0) as f32, (v / 1000.0) as f32);
-    link.start_gait(gait, g.cycles, d_m, body_m, v_m_s, g.legs.mask()).map_err(hw_error)?;
+    link.start_gait(reconf_protocol::GaitParams {
+        gait,
+        cycles: g.cycles,
+        displacement_m: (d_mm / 1000.0) as f32,
+        body_displacement_m: (body_mm / 1000.0) as f32,
+        speed_m_s: (v / 1000.0) as f32,
+        legs: g.legs.mask(),
+    })
+    .map_err(hw_error)?;
     let cycle_s = f64::from(reconf_hw::gait_cycle_s(gait));
     let started = Instant::now();
     let end =

@@ -334,11 +334,9 @@ impl Controller {
                 })?;
                 Ok(ReplyData::Done)
             }
-            Command::Gait { gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs } => {
+            Command::Gait(params) => {
                 self.gate()?;
-                self.sequencer
-                    .start_gait(gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs, &self.motors, now)
-                    .map_err(sequence_error)?;
+                self.sequencer.start_gait(params, &self.motors, now).map_err(sequence_error)?;
                 Ok(ReplyData::Done)
             }
             Command::TuneBistable(params) => {

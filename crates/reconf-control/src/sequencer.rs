@@ -2,7 +2,9 @@
 //! procedure of section 3.2.1. They run inside the controller, one control period at a time,
 //! and command the motor and heater channels through the same checks as host commands.
 
-use reconf_protocol::{Gait, HeaterMode, N_HEATERS, N_MOTORS, SequencerState, TuneParams, TuneStep, legs, motor};
+use reconf_protocol::{
+    Gait, GaitParams, HeaterMode, N_HEATERS, N_MOTORS, SequencerState, TuneParams, TuneStep, legs, motor,
+};
 
 use crate::heater::HeaterChannel;
 use crate::motor::MotorChannel;
@@ -186,18 +188,13 @@ impl Sequencer {
     /// Starts a gait after checking its parameters against the motors' limits. Only the
     /// legs in the mask `legs` ([`legs`]) move; the others hold where they are. The body
     /// motor pulls to `body_displacement_m` (checked only where the gait pulls it).
-    #[allow(clippy::too_many_arguments, reason = "the fields of Command::Gait, plus the channels and the clock")]
     pub fn start_gait(
         &mut self,
-        gait: Gait,
-        cycles: u16,
-        displacement_m: f32,
-        body_displacement_m: f32,
-        speed_m_s: f32,
-        legs: u8,
+        params: GaitParams,
         motors: &[MotorChannel; N_MOTORS],
         now: Instant,
     ) -> Result<(), SequenceError> {
+        let GaitParams { gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs } = params;
         if motors.iter().any(|m| !m.is_homed()) {
             return Err(SequenceError::NotHomed);
         }

@@ -6,7 +6,7 @@ use common::Rig;
 use reconf_control::Instant;
 use reconf_control::motor::{MotorChannel, MotorConfig, MotorFault};
 use reconf_control::sim::SimMotor;
-use reconf_protocol::{Command, CommandError, Fault, MotorState};
+use reconf_protocol::{Command, CommandError, Fault, GaitParams, MotorState};
 
 const PERIOD_US: u64 = 10_000;
 
@@ -269,14 +269,14 @@ fn moves_need_a_zero_and_zeroing_refuses_during_a_sequence() {
     rig.send(Command::Arm).expect("arm");
     let mv = Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.02 };
     assert_eq!(rig.send(mv), Err(CommandError::NotHomed));
-    let gait = Command::Gait {
+    let gait = Command::Gait(GaitParams {
         gait: reconf_protocol::Gait::Walk,
         cycles: 1,
         displacement_m: 0.01,
         body_displacement_m: 0.0,
         speed_m_s: 0.0186,
         legs: reconf_protocol::legs::ALL,
-    };
+    });
     assert_eq!(rig.send(gait), Err(CommandError::NotHomed));
     assert_eq!(rig.ctl.telemetry().homed_mask, 0);
     rig.send(Command::ZeroHere { channel: 0 }).expect("zero");

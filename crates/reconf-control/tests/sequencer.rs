@@ -6,7 +6,9 @@ mod common;
 use common::Rig;
 use reconf_control::controller::SMB_HEATER;
 use reconf_control::sequencer::cycle_s;
-use reconf_protocol::{Command, CommandError, Gait, HeaterState, SequencerState, TuneParams, TuneStep, legs, motor};
+use reconf_protocol::{
+    Command, CommandError, Gait, GaitParams, HeaterState, SequencerState, TuneParams, TuneStep, legs, motor,
+};
 
 fn targets(rig: &Rig) -> [f32; 5] {
     core::array::from_fn(|i| rig.ctl.motors()[i].telemetry().target_m)
@@ -16,14 +18,14 @@ fn targets(rig: &Rig) -> [f32; 5] {
 fn walking_alternates_the_diagonal_pairs() {
     let mut rig = Rig::armed();
     let d = 0.008;
-    rig.send(Command::Gait {
+    rig.send(Command::Gait(GaitParams {
         gait: Gait::Walk,
         cycles: 2,
         displacement_m: d,
         body_displacement_m: 0.0,
         speed_m_s: 0.0186,
         legs: legs::ALL,
-    })
+    }))
     .expect("start");
     assert_eq!(rig.send(Command::MotorMove { channel: 0, position_m: 0.01, speed_m_s: 0.01 }), Err(CommandError::Busy));
     rig.run_ms(200);
@@ -44,14 +46,14 @@ fn walking_alternates_the_diagonal_pairs() {
 #[test]
 fn crawling_bends_all_legs_and_inching_starts_with_body_and_rear_legs() {
     let mut rig = Rig::armed();
-    rig.send(Command::Gait {
+    rig.send(Command::Gait(GaitParams {
         gait: Gait::Crawl,
         cycles: 1,
         displacement_m: 0.03,
         body_displacement_m: 0.0,
         speed_m_s: 0.0423,
         legs: legs::ALL,
-    })
+    }))
     .expect("start");
     rig.run_ms(100);
     assert_eq!(targets(&rig), [0.03, 0.03, 0.03, 0.03, 0.0]);
@@ -61,13 +63,15 @@ fn crawling_bends_all_legs_and_inching_starts_with_body_and_rear_legs() {
     rig.run_ms(1000);
     assert_eq!(rig.ctl.telemetry().sequencer, SequencerState::Finished);
 
-    let inch = |body_displacement_m| Command::Gait {
-        gait: Gait::Inch,
-        cycles: 1,
-        displacement_m: 0.02,
-        body_displacement_m,
-        speed_m_s: 0.02,
-        legs: legs::ALL,
+    let inch = |body_displacement_m| {
+        Command::Gait(GaitParams {
+            gait: Gait::Inch,
+            cycles: 1,
+            displacement_m: 0.02,
+            body_displacement_m,
+            speed_m_s: 0.02,
+            legs: legs::ALL,
+        })
     };
     // Inching pulls the body motor: it needs its own displacement, and a sane one.
     for bad in [0.0, -0.01, f32::NAN, 1.0] {
@@ -86,41 +90,41 @@ fn crawling_bends_all_legs_and_inching_starts_with_body_and_rear_legs() {
 fn a_leg_mask_moves_one_side_only_and_the_body_always() {
     let mut rig = Rig::armed();
     let d = 0.01;
-    rig.send(Command::Gait {
+    rig.send(Command::Gait(GaitParams {
         gait: Gait::Crawl,
         cycles: 1,
         displacement_m: d,
         body_displacement_m: 0.0,
         speed_m_s: 0.0423,
         legs: legs::LEFT,
-    })
+    }))
     .expect("start");
     rig.run_ms(100);
     assert_eq!(targets(&rig), [d, 0.0, d, 0.0, 0.0], "only FL and RL bend");
     rig.run_ms(1800);
     assert_eq!(rig.ctl.telemetry().sequencer, SequencerState::Finished);
 
-    rig.send(Command::Gait {
+    rig.send(Command::Gait(GaitParams {
         gait: Gait::Inch,
         cycles: 1,
         displacement_m: d,
         body_displacement_m: d,
         speed_m_s: 0.02,
         legs: legs::RIGHT,
-    })
+    }))
     .expect("start");
     rig.run_ms(100);
     assert_eq!(targets(&rig), [0.0, 0.0, 0.0, d, d], "RR and the body; RL is masked");
     for mask in [0, 0b1_0000, 0xff] {
         rig.send(Command::Abort).expect("abort");
-        let r = rig.send(Command::Gait {
+        let r = rig.send(Command::Gait(GaitParams {
             gait: Gait::Walk,
             cycles: 1,
             displacement_m: d,
             body_displacement_m: 0.0,
             speed_m_s: 0.02,
             legs: mask,
-        });
+        }));
         assert_eq!(r, Err(CommandError::OutOfRange), "mask {mask:#b}");
     }
 }
@@ -129,26 +133,26 @@ fn a_leg_mask_moves_one_side_only_and_the_body_always() {
 fn bad_gait_parameters_are_refused() {
     let mut rig = Rig::armed();
     for (cycles, d, v) in [(0, 0.01, 0.02), (1, 0.5, 0.02), (1, 0.01, 0.0), (1, -0.01, 0.02), (1, f32::NAN, 0.02)] {
-        let r = rig.send(Command::Gait {
+        let r = rig.send(Command::Gait(GaitParams {
             gait: Gait::Walk,
             cycles,
             displacement_m: d,
             body_displacement_m: 0.0,
             speed_m_s: v,
             legs: legs::ALL,
-        });
+        }));
         assert_eq!(r, Err(CommandError::OutOfRange));
     }
     // A walk ignores the body's displacement, but not garbage in it.
     for body in [f32::NAN, -0.01] {
-        let walk = Command::Gait {
+        let walk = Command::Gait(GaitParams {
             gait: Gait::Walk,
             cycles: 1,
             displacement_m: 0.01,
             body_displacement_m: body,
             speed_m_s: 0.02,
             legs: legs::ALL,
-        };
+        });
         assert_eq!(rig.send(walk), Err(CommandError::OutOfRange), "body displacement {body}");
     }
 }
@@ -170,14 +174,14 @@ fn the_host_keeps_joints_soft_during_a_gait_but_not_during_tuning() {
     let mut rig = Rig::armed();
     rig.send(Command::Heater { channel: 2, mode: HeaterMode::Soften, lease_ms: 1000 }).expect("soften");
     rig.run_ms(100);
-    rig.send(Command::Gait {
+    rig.send(Command::Gait(GaitParams {
         gait: Gait::Walk,
         cycles: 1,
         displacement_m: 0.005,
         body_displacement_m: 0.0,
         speed_m_s: 0.0186,
         legs: legs::ALL,
-    })
+    }))
     .expect("start");
     // Section 2.4.3 holds the moving joint soft with a small current while the legs move.
     rig.send(Command::Heater { channel: 2, mode: HeaterMode::Hold, lease_ms: 1000 }).expect("hold during a gait");

@@ -219,7 +219,14 @@ fn run(link: &mut Link, checks: &mut Checks) -> Result<(), reconf_hw::HwError> {
     // A crawling cycle (thesis: 42.3 mm/s, bend 0.85 s, release to 1.7 s) and a short run of
     // the bistable tuning procedure (theta_in = -30 deg, L_c = 25 mm; 1 s heat, 0.5 s hold
     // instead of the thesis's 200 s and 320 s).
-    link.start_gait(Gait::Crawl, 1, 0.010, 0.0, 0.0423, reconf_protocol::legs::ALL)?;
+    link.start_gait(reconf_protocol::GaitParams {
+        gait: Gait::Crawl,
+        cycles: 1,
+        displacement_m: 0.010,
+        body_displacement_m: 0.0,
+        speed_m_s: 0.0423,
+        legs: reconf_protocol::legs::ALL,
+    })?;
     let started = Instant::now();
     let end = link.wait_sequence_done(Duration::from_secs(10))?;
     checks.check(

@@ -5,7 +5,7 @@ use std::io::{self, Read, Write};
 use std::time::{Duration, Instant};
 
 use reconf_protocol::{
-    Command, CommandError, DeviceInfo, DeviceMessage, FrameDecoder, FrameError, Gait, HeaterMode, MotorState,
+    Command, CommandError, DeviceInfo, DeviceMessage, FrameDecoder, FrameError, GaitParams, HeaterMode, MotorState,
     PROTOCOL_VERSION, Reply, ReplyData, Request, SequencerState, Status, Telemetry, TuneParams, encode_to_array,
 };
 use serialport::SerialPort;
@@ -88,7 +88,7 @@ pub fn command_name(command: &Command) -> &'static str {
         Command::MotorStop { .. } => "motor stop",
         Command::MotorMove { .. } => "motor move",
         Command::Heater { .. } => "heater",
-        Command::Gait { .. } => "gait",
+        Command::Gait(_) => "gait",
         Command::TuneBistable(_) => "tune-bistable",
         Command::Abort => "abort",
         Command::ZeroHere { .. } => "zero here",
@@ -342,18 +342,9 @@ impl Link {
         self.set_heater(channel, HeaterMode::Off, Duration::ZERO)
     }
 
-    /// Starts a gait on the legs in the mask `legs` (`reconf_protocol::legs`); the legs pull
-    /// `displacement_m`, the body motor (inching) `body_displacement_m`.
-    pub fn start_gait(
-        &mut self,
-        gait: Gait,
-        cycles: u16,
-        displacement_m: f32,
-        body_displacement_m: f32,
-        speed_m_s: f32,
-        legs: u8,
-    ) -> Result<()> {
-        self.expect_done(Command::Gait { gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs })
+    /// Starts a gait on the legs in the mask `params.legs` (`reconf_protocol::legs`).
+    pub fn start_gait(&mut self, params: GaitParams) -> Result<()> {
+        self.expect_done(Command::Gait(params))
     }
 
     /// Starts the bistable tuning procedure.

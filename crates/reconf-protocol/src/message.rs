@@ -99,22 +99,7 @@ pub enum Command {
         lease_ms: u32,
     },
     /// Runs a locomotion gait (thesis section 2.4.3) on the leg and body motors.
-    Gait {
-        /// Which gait.
-        gait: Gait,
-        /// Number of cycles, at least 1.
-        cycles: u16,
-        /// Tendon displacement of an actuated leg (m).
-        displacement_m: f32,
-        /// Tendon displacement of the body motor where the gait pulls it (m): inching
-        /// contracts the central body much further than it collapses a leg's module 4.
-        /// Gaits that keep the body still ignore it; it must be finite and not negative.
-        body_displacement_m: f32,
-        /// Motor (tendon) speed (m/s).
-        speed_m_s: f32,
-        /// Which legs the gait actuates ([`legs`]); not empty. The body motor is not masked.
-        legs: u8,
-    },
+    Gait(GaitParams),
     /// Runs the bistable module's tuning procedure (thesis section 3.2.1).
     TuneBistable(TuneParams),
     /// Stops a running gait or tuning sequence; motors hold, heaters turn off.
@@ -176,6 +161,25 @@ pub enum Gait {
     Crawl,
     /// Body + rear legs, release rear, front legs + release body, release front.
     Inch,
+}
+
+/// Parameters of a locomotion gait (thesis section 2.4.3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GaitParams {
+    /// Which gait.
+    pub gait: Gait,
+    /// Number of cycles, at least 1.
+    pub cycles: u16,
+    /// Tendon displacement of an actuated leg (m).
+    pub displacement_m: f32,
+    /// Tendon displacement of the body motor where the gait pulls it (m): inching
+    /// contracts the central body much further than it collapses a leg's module 4.
+    /// Gaits that keep the body still ignore it; it must be finite and not negative.
+    pub body_displacement_m: f32,
+    /// Motor (tendon) speed (m/s).
+    pub speed_m_s: f32,
+    /// Which legs the gait actuates ([`legs`]); not empty. The body motor is not masked.
+    pub legs: u8,
 }
 
 /// Parameters of the bistable tuning procedure (thesis section 3.2.1).

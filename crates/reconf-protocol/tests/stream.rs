@@ -34,14 +34,9 @@ fn command() -> impl Strategy<Value = Command> {
             finite(),
             any::<u8>()
         )
-            .prop_map(|(gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs)| Command::Gait {
-                gait,
-                cycles,
-                displacement_m,
-                body_displacement_m,
-                speed_m_s,
-                legs
-            }),
+            .prop_map(|(gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs)| Command::Gait(
+                GaitParams { gait, cycles, displacement_m, body_displacement_m, speed_m_s, legs }
+            )),
         (finite(), finite(), any::<u8>(), finite(), finite()).prop_map(
             |(theta_in_rad, lc_m, heater_channel, heat_s, hold_s)| {
                 Command::TuneBistable(TuneParams { theta_in_rad, lc_m, heater_channel, heat_s, hold_s })

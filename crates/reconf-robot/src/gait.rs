@@ -619,14 +619,14 @@ pub(crate) fn prepare(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_
 pub fn run_gait_observed(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_>) -> Result<(GaitReport, Runner)> {
     let (mut r, layout) = prepare(file, run, observe)?;
     let setup_s = r.time_s();
-    r.send(Command::Gait {
+    r.send(Command::Gait(reconf_protocol::GaitParams {
         gait: run.gait,
         cycles: run.cycles,
         displacement_m: run.displacement_m as f32,
         body_displacement_m: run.body_displacement_m as f32,
         speed_m_s: run.speed_m_s as f32,
         legs: run.legs,
-    })?;
+    }))?;
     r.recording = true;
     r.samples.clear();
     let cycle_s = f64::from(reconf_control::sequencer::cycle_s(run.gait));
