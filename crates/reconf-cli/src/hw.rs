@@ -167,14 +167,26 @@ struct HeatArgs {
     seconds: Option<f64>,
 }
 
+/// Which gait (section 2.4.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum GaitName {
-    /// Pairs FR+RL and FL+RR alternate.
+pub enum GaitArg {
+    /// FR + RL and FL + RR swing in turn; module 1 collapsed, module 2's forward SVJ soft.
     Walk,
-    /// All legs bend and release.
+    /// All legs bend and release module 2; module 1 bent by 90 deg (robot lying flat).
     Crawl,
-    /// Between two walls, with the body motor.
+    /// Between two walls 450 mm apart: body and rear legs, then front legs and body release.
     Inch,
+}
+
+impl GaitArg {
+    /// The protocol's gait.
+    pub fn gait(self) -> Gait {
+        match self {
+            GaitArg::Walk => Gait::Walk,
+            GaitArg::Crawl => Gait::Crawl,
+            GaitArg::Inch => Gait::Inch,
+        }
+    }
 }
 
 /// Which legs a gait actuates; the others hold where they are. Section 2.4.3 turns the
@@ -206,7 +218,7 @@ impl LegSet {
 struct GaitArgs {
     /// Which gait.
     #[arg(value_enum)]
-    gait: GaitName,
+    gait: GaitArg,
     /// Number of cycles.
     #[arg(long, default_value_t = 3)]
     cycles: u16,
@@ -596,11 +608,7 @@ fn heat(link: &mut Link, h: &HeatArgs, format: Format) -> Result<()> {
 
 fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
     use reconf_robot::gait::{default_body_displacement_m, default_displacement_m, default_speed_m_s};
-    let gait = match g.gait {
-        GaitName::Walk => Gait::Walk,
-        GaitName::Crawl => Gait::Crawl,
-        GaitName::Inch => Gait::Inch,
-    };
+    let gait = g.gait.gait();
     // The board runs the gaits with the settings the simulation was calibrated with.
     let d_mm = g.displacement_mm.unwrap_or(default_displacement_m(gait) * 1e3);
     let body_mm = g.body_displacement_mm.unwrap_or(default_body_displacement_m(gait) * 1e3);
@@ -812,7 +820,7 @@ mod tests {
             HwCommand::Heat(HeatArgs { mode: HeatMode::Hold, heater: 0, seconds: None }),
             HwCommand::Heat(HeatArgs { mode: HeatMode::Soften, heater: 7, seconds: Some(1.0) }),
             HwCommand::Gait(GaitArgs {
-                gait: GaitName::Walk,
+                gait: GaitArg::Walk,
                 cycles: 0,
                 displacement_mm: None,
                 body_displacement_mm: None,
@@ -832,7 +840,7 @@ mod tests {
         run(sim_args(HwCommand::Heat(HeatArgs { mode: HeatMode::Soften, heater: 0, seconds: Some(0.5) })))
             .unwrap_or_else(|e| panic!("heat: {e:#}"));
         run(sim_args(HwCommand::Gait(GaitArgs {
-            gait: GaitName::Crawl,
+            gait: GaitArg::Crawl,
             cycles: 1,
             displacement_mm: Some(10.0),
             body_displacement_mm: None,

@@ -6,28 +6,17 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use plotters::prelude::*;
-use reconf_protocol::Gait;
 use reconf_record::RobotRecorder;
 use reconf_record::foxglove::Level;
 use reconf_robot::gait::{Sample, default_body_displacement_m, default_displacement_m, default_speed_m_s};
 use reconf_robot::{CycleReport, GaitReport, GaitRun, Observation, RobotError, RobotFile, run_gait_observed};
 use serde_json::json;
 
+use crate::hw::GaitArg;
 use crate::output::{Format, invalid, print};
 use crate::recording::record_error;
-
-/// Which gait (section 2.4.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum GaitArg {
-    /// FR + RL and FL + RR swing in turn; module 1 collapsed, module 2's forward SVJ soft.
-    Walk,
-    /// All legs bend and release module 2; module 1 bent by 90 deg (robot lying flat).
-    Crawl,
-    /// Between two walls 450 mm apart: body and rear legs, then front legs and body release.
-    Inch,
-}
 
 /// `simulate-robot`: run a gait on the simulated quadruped and report each cycle.
 ///
@@ -79,14 +68,6 @@ pub struct RobotArgs {
     pub record_opts: crate::recording::RecordOpts,
 }
 
-fn gait_of(g: GaitArg) -> Gait {
-    match g {
-        GaitArg::Walk => Gait::Walk,
-        GaitArg::Crawl => Gait::Crawl,
-        GaitArg::Inch => Gait::Inch,
-    }
-}
-
 /// Runs the command.
 pub fn simulate_robot(args: RobotArgs) -> Result<()> {
     if let Some(p) = &args.plot {
@@ -101,7 +82,7 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
         }
         None => RobotFile::default(),
     };
-    let gait = gait_of(args.gait);
+    let gait = args.gait.gait();
     let speed_m_s = args.motor_speed_mm_s.map_or(default_speed_m_s(gait), |v| v * 1e-3);
     let displacement_m = args.displacement_mm.map_or(default_displacement_m(gait), |v| v * 1e-3);
     let body_displacement_m = args.body_displacement_mm.map_or(default_body_displacement_m(gait), |v| v * 1e-3);

@@ -65,6 +65,11 @@ pub fn gait_phases(gait: Gait) -> &'static [GaitPhase] {
     }
 }
 
+/// Whether a gait pulls the body motor (it then needs a body displacement).
+pub fn pulls_body(gait: Gait) -> bool {
+    gait_phases(gait).iter().any(|p| p.actions[usize::from(motor::BODY)] == Action::Pull)
+}
+
 /// Duration of one gait cycle (s).
 pub fn cycle_s(gait: Gait) -> f32 {
     gait_phases(gait).iter().map(|p| p.duration_s).sum()
@@ -199,7 +204,6 @@ impl Sequencer {
             return Err(SequenceError::NotHomed);
         }
         let body = usize::from(motor::BODY);
-        let pulls_body = gait_phases(gait).iter().any(|p| p.actions[body] == Action::Pull);
         let ok = cycles >= 1
             && motors
                 .iter()
@@ -207,7 +211,7 @@ impl Sequencer {
             && displacement_m > 0.0
             && body_displacement_m.is_finite()
             && body_displacement_m >= 0.0
-            && (!pulls_body
+            && (!pulls_body(gait)
                 || (body_displacement_m > 0.0 && motors[body].validate_move(body_displacement_m, speed_m_s).is_ok()))
             && legs != 0
             && legs & !legs::ALL == 0;

@@ -506,7 +506,8 @@ pub(crate) fn prepare(file: &RobotFile, run: &GaitRun, observe: &mut Observer<'_
     if run.legs == 0 || run.legs & !reconf_protocol::legs::ALL != 0 {
         return Err(invalid(format!("leg mask {:#06b} must name one or more of the four legs", run.legs)));
     }
-    let body_ok = if run.gait == Gait::Inch { run.body_displacement_m > 0.0 } else { run.body_displacement_m >= 0.0 };
+    let pulls_body = reconf_control::sequencer::pulls_body(run.gait);
+    let body_ok = if pulls_body { run.body_displacement_m > 0.0 } else { run.body_displacement_m >= 0.0 };
     if !(run.body_displacement_m.is_finite() && body_ok && run.body_displacement_m <= 0.06) {
         return Err(invalid(format!(
             "body displacement {} mm must be in (0, 60] for inching and in [0, 60] otherwise",

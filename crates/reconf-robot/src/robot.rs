@@ -237,6 +237,11 @@ pub fn leg_modules(leg: usize, tube_stiffness: f64) -> Result<Vec<ModuleGeometry
         .collect()
 }
 
+/// Collision groups of the ground and the walls: plates and links touch them.
+fn static_groups() -> InteractionGroups {
+    InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And)
+}
+
 /// A leg's mount: where module 1's base frame sits in its body's frame (z pointing down
 /// the leg).
 fn leg_mount(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
@@ -287,7 +292,7 @@ impl Robot {
         let guide = world.insert_impulse_joint(front, rear, guide.build());
 
         let ground = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Z))
-            .collision_groups(InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And))
+            .collision_groups(static_groups())
             .friction(friction)
             .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
             .build();
@@ -410,7 +415,7 @@ impl Robot {
             let half = 0.5 * walls.gap_m * side;
             let c = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::new(-side * n[0], -side * n[1], 0.0)))
                 .translation(Vector::new(walls.centre_m[0] + half * n[0], walls.centre_m[1] + half * n[1], 0.0))
-                .collision_groups(InteractionGroups::new(WORLD, PLATES | LINKS, InteractionTestMode::And))
+                .collision_groups(static_groups())
                 .friction(self.file.contact.friction)
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
                 .build();
