@@ -4,8 +4,9 @@
 //! Variables are the free diagonals scaled by their rest lengths (`x = b / b_ini`). Every
 //! module's energy and nonlinear constraints depend on its own three diagonals only (the tube
 //! angles are measured against the module's own plates), so the Hessian is block diagonal and
-//! each iteration costs one forward-kinematics solve per module plus two per free diagonal
-//! (central finite differences of the kinematics; the SVJ terms are analytic).
+//! each iteration costs one forward-kinematics solve per module plus, where the central tendon's
+//! row or the plate rows need them, two per free diagonal (central finite differences of the
+//! kinematics; the SVJ terms are analytic).
 //!
 //! Subproblem at `x`: minimise `p' H p / 2 + g' p` subject to the linearised tendon equality
 //! (central tendon) or the tension-only tendon rows (Eq. 4.11, linear), the linearised plate
@@ -760,7 +761,10 @@ fn evaluate_all(
         let weights = &sqp.contact_multipliers[m];
         let out = &mut sqp.blocks[m];
         let gn = sqp.central;
-        evaluate_block(&modules[m], tubes, &stiffness[m], &free, &b, &guess, delta_hessian, gn, weights, out)?;
+        // The kinematics' finite differences feed only the central tendon's row and the plate
+        // rows: the three-tendon SQP without plate rows skips them.
+        let fd = sqp.central || sqp.plates;
+        evaluate_block(&modules[m], tubes, &stiffness[m], &free, &b, &guess, delta_hessian, gn, fd, weights, out)?;
     }
     let mut grad = std::mem::take(&mut sqp.grad);
     for m in 0..modules.len() {
@@ -784,6 +788,7 @@ fn evaluate_block(
     guess: &ModuleShape,
     delta_hessian: bool,
     gauss_newton: bool,
+    finite_differences: bool,
     contact_weights: &[f64; 6],
     out: &mut BlockEval,
 ) -> Result<()> {
@@ -814,7 +819,7 @@ fn evaluate_block(
     let mut delta_plus = [0.0; 3];
     let mut delta_minus = [0.0; 3];
     for i in 0..3 {
-        if !free[i] {
+        if !free[i] || !finite_differences {
             continue;
         }
         let mut bp = *diagonals;

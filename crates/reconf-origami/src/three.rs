@@ -162,6 +162,9 @@ pub enum FastPathMiss {
     PlateClearance,
     /// The answer missed a tendon row.
     TendonRow,
+    /// Not tried: the warm start has a module's plates in contact, which the fast path does
+    /// not model.
+    WarmContact,
 }
 
 impl FastPathMiss {
@@ -175,6 +178,7 @@ impl FastPathMiss {
             FastPathMiss::NotConverged => "not_converged",
             FastPathMiss::PlateClearance => "plate_clearance",
             FastPathMiss::TendonRow => "tendon_row",
+            FastPathMiss::WarmContact => "warm_contact",
         }
     }
 }
@@ -613,16 +617,33 @@ impl ThreeTendonSolver {
             }
         }
         let fast = matches!(method, Method::Newton) || (method == Method::Auto && !separable);
-        if fast {
+        let warm_ok = warm && out.shapes.len() == n;
+        // The fast path has no contact rows: from a warm start with plates in contact it
+        // certified none of 470 such solves in the deep-fold rollouts, so it is not tried there.
+        let warm_contact = warm_ok
+            && self
+                .modules
+                .iter()
+                .zip(&out.shapes)
+                .any(|(g, s)| g.plate_clearances(s).iter().any(|c| *c < CONTACT_DISTANCE));
+        let mut missed = None;
+        if fast && warm_contact {
+            self.miss.get_or_insert(FastPathMiss::WarmContact);
+        } else if fast {
             match self.solve_newton(&displacements, warm, out) {
                 Ok(()) => return Ok(()),
                 Err(miss) => {
                     self.miss.get_or_insert(miss);
+                    missed = Some(miss);
                 }
             }
         }
-        let warm_shapes = if warm && out.shapes.len() == n { Some(out.shapes.clone()) } else { None };
-        *out = self.solve_sqp(&displacements, warm_shapes.as_deref())?;
+        let warm_shapes = if warm_ok { Some(out.shapes.clone()) } else { None };
+        // Where the fast path's answer put a plate through its partner, or the warm start has
+        // plates in contact, the SQP without the plate rows would mostly do the same: go
+        // straight to the one with them.
+        let plates_first = warm_contact || missed == Some(FastPathMiss::PlateClearance);
+        *out = self.solve_sqp(&displacements, warm_shapes.as_deref(), plates_first)?;
         if fast {
             out.convergence.path = SolvePath::SqpAfterNewton;
         }
@@ -807,7 +828,12 @@ impl ThreeTendonSolver {
         Ok(out)
     }
 
-    fn solve_sqp(&mut self, displacements: &[f64; 3], warm: Option<&[ModuleShape]>) -> Result<ThreeTendonSolution> {
+    fn solve_sqp(
+        &mut self,
+        displacements: &[f64; 3],
+        warm: Option<&[ModuleShape]>,
+        plates_first: bool,
+    ) -> Result<ThreeTendonSolution> {
         let displacements = *displacements;
         let stiff = self.stiff.clone();
         // Start at the exact tube-free solution (cheap, and close when the tubes are soft
@@ -825,14 +851,18 @@ impl ThreeTendonSolver {
             }
         }
         let start = &start;
-        // Without the plate rows first (a smaller subproblem); if the result has a plate
-        // passing the other, solve again with the clearances as constraints.
+        // Without the plate rows first (a smaller subproblem) unless contact is likely; if the
+        // result has a plate passing the other, solve again with the clearances as constraints.
         let tendons = TendonModel::Three { displacements };
-        let mut sol = self.sqp_free.solve(&self.modules, &stiff, tendons, start, &self.settings);
         let clear = |shapes: &[ModuleShape], modules: &[ModuleGeometry]| {
             modules.iter().zip(shapes).all(|(g, s)| g.plate_clearances(s).iter().all(|c| *c >= 0.0))
         };
-        if !matches!(&sol, Ok(s) if clear(&s.shapes, &self.modules)) {
+        let mut sol = if plates_first {
+            self.sqp.solve(&self.modules, &stiff, tendons, start, &self.settings)
+        } else {
+            self.sqp_free.solve(&self.modules, &stiff, tendons, start, &self.settings)
+        };
+        if !plates_first && !matches!(&sol, Ok(s) if clear(&s.shapes, &self.modules)) {
             sol = self.sqp.solve(&self.modules, &stiff, tendons, start, &self.settings);
         }
         let sol = sol?;

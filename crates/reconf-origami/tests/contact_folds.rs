@@ -30,6 +30,8 @@ struct Stats {
     /// Solves with a module's plates in contact, and those of them on the fast path.
     contact: usize,
     contact_fast: usize,
+    /// SQP iterations summed over the solves that left the fast path.
+    sqp_iterations: usize,
     seconds: f64,
     compared: usize,
     worst_ee: f64,
@@ -91,6 +93,9 @@ fn run(episodes: usize, steps: usize, seed: u64, compare_every: usize, contact_o
             stats.solves += 1;
             let fast = out.convergence.path == SolvePath::Newton;
             stats.fast += usize::from(fast);
+            if !fast {
+                stats.sqp_iterations += out.convergence.iterations;
+            }
             if let Some(miss) = solver.fast_path_miss() {
                 *stats.misses.entry(miss.as_str()).or_default() += 1;
             }
@@ -125,12 +130,13 @@ fn run(episodes: usize, steps: usize, seed: u64, compare_every: usize, contact_o
 fn report(stats: &Stats) {
     let pct = |a: usize, b: usize| 100.0 * a as f64 / b.max(1) as f64;
     println!(
-        "{} solves: fast path {:.1} %, fell back {:.1} % {:?}; in contact {} ({:.1} % of them fast); {:.1} us per solve; \
+        "{} solves: fast path {:.1} %, fell back {:.1} % {:?} ({:.1} SQP iterations each); in contact {} ({:.1} % of them fast); {:.1} us per solve; \
          {} compared with the SQP, worst end effector {:.1e} m, worst diagonal {:.1e} of a rest length",
         stats.solves,
         pct(stats.fast, stats.solves),
         pct(stats.solves - stats.fast, stats.solves),
         stats.misses,
+        stats.sqp_iterations as f64 / (stats.solves - stats.fast).max(1) as f64,
         stats.contact,
         pct(stats.contact_fast, stats.contact),
         1e6 * stats.seconds / stats.solves.max(1) as f64,
@@ -149,4 +155,41 @@ fn deep_fold_rollouts() {
     report(&timed);
     let compared = run(episodes, STEPS, 0x5EED, 1, false);
     report(&compared);
+}
+
+/// From a warm start with a module's plates in contact the fast path is not tried (it has no
+/// contact rows), the SQP with the plate rows answers directly, and its answer keeps every
+/// plate clear of its partner and passes the independent KKT check.
+#[test]
+fn warm_starts_in_contact_go_to_the_sqp_with_the_plate_rows() {
+    let modules = alternating_stack(N, DEFAULT_TUBE_STIFFNESS).expect("geometry");
+    let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
+    let reach = solver.reach();
+    let mut rng = Rng(0x5EED);
+    let mut out = ThreeTendonSolution::empty();
+    let (mut from_contact, mut fast_from_contact) = (0, 0);
+    for _ in 0..2 {
+        let (s, commands) = episode(&mut rng, &reach, 100);
+        solver.solve_into(&s, [0.0; 3], false, Method::Auto, &mut out).expect("rest");
+        for d in commands {
+            let warm_contact = in_contact(&solver, out.shapes());
+            solver.solve_into(&s, d, true, Method::Auto, &mut out).expect("step");
+            if !warm_contact {
+                continue;
+            }
+            from_contact += 1;
+            fast_from_contact += usize::from(out.convergence.path == SolvePath::Newton);
+            assert_eq!(solver.fast_path_miss().map(|m| m.as_str()), Some("warm_contact"), "at D {d:?}");
+            let check = solver.verify(&s, &out).expect("verify");
+            assert!(check.feasibility < 1e-6 && check.stationarity < 1e-3, "{check:?} at D {d:?}");
+            for (g, shape) in solver.modules().iter().zip(out.shapes()) {
+                assert!(
+                    g.plate_clearances(shape).iter().all(|c| *c >= -1e-9),
+                    "a plate through its partner at D {d:?}"
+                );
+            }
+        }
+    }
+    assert!(from_contact >= 10, "the rollouts reached contact in only {from_contact} steps");
+    assert_eq!(fast_from_contact, 0);
 }
