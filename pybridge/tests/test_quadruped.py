@@ -106,3 +106,17 @@ def test_coopt_ppo_trains_saves_and_compares_with_the_hand_gait(tmp_path):
     assert len(design["mean"]) == 7 and len(design["bounds"][0]) == 7
     for key in ("learned", "hand_walk", "hand_pattern_with_learned_design"):
         assert np.isfinite(r[key]["speed_mm_s"]), key
+
+
+def test_design_starts_named_on_the_command_line(env):
+    from reconf.quadruped import design_distribution
+
+    lo, hi = env.design_bounds[:, 0], env.design_bounds[:, 1]
+    hand = design_distribution("coopt-hand", env)
+    assert np.allclose(hand.mean, env.hand_walk_design) and np.allclose(hand.std, 0.1 * (hi - lo))
+    assert np.all(hand.mean >= lo) and np.all(hand.mean <= hi)
+    random = design_distribution("coopt", env, seed=1)
+    assert not np.allclose(random.mean, env.hand_walk_design)
+    assert design_distribution("hand", env) is None and design_distribution("fixed:1,2", env) is None
+    with pytest.raises(ValueError, match="unknown design"):
+        design_distribution("cooptt", env)

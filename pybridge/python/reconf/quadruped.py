@@ -3,7 +3,7 @@ chapter 4 settings and the design distribution of :mod:`reconf.coopt` over the l
 displacement, cycle period and motor speed, and the comparison with the hand-tuned walking
 gait in the same simulation.
 
-``reconf-train-quadruped --steps N --out DIR [--design coopt|hand|fixed:d1,...,d7]`` trains
+``reconf-train-quadruped --steps N --out DIR [--design coopt|coopt-hand|hand|fixed:d1,...,d7]`` trains
 and writes ``DIR/policy.zip``, ``vecnormalize.pkl``, ``design.json`` (mean and std),
 ``progress.csv`` and TensorBoard logs, ``training.svg``, then ``DIR/results.json`` and ``DIR/gaits.svg``: speed
 (mm/s), energy per metre (J/m), falls and return of the learned gait and of the hand gait,
@@ -23,7 +23,7 @@ import numpy as np
 
 from reconf.envs.locomotion import QuadrupedLocomotionEnv, hand_walk_action
 
-__all__ = ["evaluate_gait", "main", "plot_training", "train"]
+__all__ = ["design_distribution", "evaluate_gait", "main", "plot_training", "train"]
 
 
 def _make(settings: dict[str, Any]):
@@ -76,6 +76,26 @@ def evaluate_gait(env: QuadrupedLocomotionEnv, design: np.ndarray, policy: Any =
             "lateral_drift_mm": float(np.mean(lateral)), "trace": trace}
 
 
+def design_distribution(design: str, env: QuadrupedLocomotionEnv, seed: int = 0) -> Any:
+    """The design distribution that ``--design`` names: ``coopt`` starts at a random mean
+    with a quarter of each range as spread (the thesis's start); ``coopt-hand`` starts at the
+    hand walking gait's design with a tenth of each range, so that a residual policy under a
+    heading penalty starts from a straight gait (from a random mean the residual gait turns,
+    and standing still is then the nearest optimum). None for a held design (``hand``,
+    ``fixed:...``)."""
+    from reconf.coopt import DesignDistribution
+
+    lo, hi = env.design_bounds[:, 0], env.design_bounds[:, 1]
+    if design == "coopt":
+        return DesignDistribution.initial(env.design_len, seed=seed, bounds=(lo, hi))
+    if design == "coopt-hand":
+        return DesignDistribution(mean=np.asarray(env.hand_walk_design, float).copy(), std=0.1 * (hi - lo),
+                                  goal_gain=np.zeros((env.design_len, 3)), bounds=(lo, hi))
+    if design == "hand" or design.startswith("fixed:"):
+        return None
+    raise ValueError(f"unknown design {design!r}: coopt, coopt-hand, hand or fixed:d1,...,d{env.design_len}")
+
+
 def train(steps: int, out: str, design: str = "coopt", seed: int = 0, num_envs: int = 2, n_steps: int = 256,
           batch_size: int = 128, lr: float = 2.5e-4, ent_start: float = 0.02, ent_end: float = 0.001,
           gamma: float = 0.99, progress: bool = True, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -86,26 +106,23 @@ def train(steps: int, out: str, design: str = "coopt", seed: int = 0, num_envs: 
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
 
-    from reconf.coopt import CoOptimisation, DesignDistribution, LinearEntropy
+    from reconf.coopt import CoOptimisation, LinearEntropy
 
     torch.set_num_threads(1)
     out_path = Path(out)
     out_path.mkdir(parents=True, exist_ok=True)
     settings = dict(env_kwargs or {})
     probe = QuadrupedLocomotionEnv(**settings)
-    lo, hi = probe.design_bounds[:, 0], probe.design_bounds[:, 1]
     n = probe.design_len
-    vec_cls = SubprocVecEnv if num_envs > 1 else DummyVecEnv
-    venv = VecMonitor(vec_cls([_make(settings) for _ in range(num_envs)]))
-    dist = None
+    dist = design_distribution(design, probe, seed)
     fixed = probe.hand_walk_design
-    if design == "coopt":
-        dist = DesignDistribution.initial(n, seed=seed, bounds=(lo, hi))
-    else:
-        fixed = probe.hand_walk_design if design == "hand" else np.asarray(
-            [float(v) for v in design.removeprefix("fixed:").split(",")])
+    if dist is None and design != "hand":
+        fixed = np.asarray([float(v) for v in design.removeprefix("fixed:").split(",")])
         if fixed.shape != (n,):
             raise ValueError(f"--design fixed: needs {n} numbers ({', '.join(probe.design_names)})")
+    vec_cls = SubprocVecEnv if num_envs > 1 else DummyVecEnv
+    venv = VecMonitor(vec_cls([_make(settings) for _ in range(num_envs)]))
+    if dist is None:
         venv.env_method("set_design", fixed, np.zeros(n))
     venv.seed(seed)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
@@ -208,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="reconf-train-quadruped", description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=200_000, help="environment steps (0.1 s each)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--design", default="coopt", help="coopt, hand, or fixed:d1,...,d7 (design_names order)")
+    p.add_argument("--design", default="coopt", help="coopt (random start), coopt-hand (from the hand gait's design), hand, or fixed:d1,...,d7 (design_names order)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-envs", type=int, default=2, help="environments in subprocesses (one per core)")
     p.add_argument("--n-steps", type=int, default=256, help="PPO rollout steps per environment")
