@@ -302,8 +302,9 @@ impl ThreeTendonSolver {
     }
 
     /// Why the last [`Self::solve_into`] (or [`Self::solve`]) left the fast path: the first
-    /// miss of its direct solve or continuation, `None` when every fast attempt was certified
-    /// or none was made (for the diagnostics of the RL step's cost).
+    /// miss of its direct solve or continuation ([`FastPathMiss::WarmContact`] where it was not
+    /// tried), `None` when every fast attempt was certified or the method asked for none (for
+    /// the diagnostics of the RL step's cost).
     pub fn fast_path_miss(&self) -> Option<FastPathMiss> {
         self.miss
     }
