@@ -88,3 +88,19 @@ def test_two_trial_ray_sweep(tmp_path):
     assert len(rows) == 2 and all("error" not in r for r in rows), rows
     table = (tmp_path / "sweep" / "sweep.csv").read_text().splitlines()
     assert len(table) == 3 and table[0].startswith("seed,design,success_rate")
+
+
+def test_curve_rows_are_on_disk_as_they_come(tmp_path):
+    # A training killed part-way (SIGKILL, a machine shut down) keeps its curves up to the last
+    # row: each row is flushed when it is added, not when the run ends.
+    from reconf.train import CurveFile
+
+    path = tmp_path / "eval_curve.csv"
+    curve = CurveFile(path, ["steps", "final_error_mm"])
+    assert path.read_text().splitlines() == ["steps,final_error_mm"]
+    curve.add({"steps": 100.0, "final_error_mm": 204.8})
+    curve.add({"steps": 200.0, "final_error_mm": 164.6})
+    assert path.read_text().splitlines()[1:] == ["100.0,204.8", "200.0,164.6"]
+    assert len(curve) == 2 and curve[-1]["final_error_mm"] == 164.6
+    assert [r["steps"] for r in curve] == [100.0, 200.0]
+    curve.close()

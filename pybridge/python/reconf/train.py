@@ -68,6 +68,35 @@ def parse_design(text: str, n: int) -> tuple[str, np.ndarray | None]:
     raise SystemExit(f"--design must be coopt, coopt-goal or fixed:S1,..., got {text!r}")
 
 
+class CurveFile:
+    """A training curve kept in memory and on disk at once: each row is written and flushed as it
+    comes, so that a run killed part-way (not only one stopped with Ctrl-C) keeps its curves."""
+
+    def __init__(self, path: str | os.PathLike[str], fields: list[str]) -> None:
+        self.rows: list[dict[str, float]] = []
+        self._f = open(path, "w", newline="")
+        self._w = csv.DictWriter(self._f, fieldnames=fields)
+        self._w.writeheader()
+        self._f.flush()
+
+    def add(self, row: dict[str, float]) -> None:
+        self.rows.append(row)
+        self._w.writerow(row)
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __getitem__(self, i: int) -> dict[str, float]:
+        return self.rows[i]
+
+    def __iter__(self) -> Any:
+        return iter(self.rows)
+
+
 def train(
     env_id: str,
     steps: int,
@@ -156,7 +185,7 @@ def train(
             super().__init__(0)
             self.succ: list[bool] = []
             self.rets: list[float] = []
-            self.curve: list[dict[str, float]] = []
+            self.curve = CurveFile(out / "curve.csv", ["steps", "success_rate", "episode_return", "wall_s"])
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -174,7 +203,7 @@ def train(
                 "episode_return": float(np.mean(self.rets[-100:])),
                 "wall_s": time.time() - t0,
             }
-            self.curve.append(row)
+            self.curve.add(row)
             self.logger.record("rollout/success_rate_100", row["success_rate"])
             if report is not None:
                 report(row)
@@ -188,7 +217,7 @@ def train(
         def __init__(self) -> None:
             super().__init__(0)
             self.next = eval_every
-            self.rows: list[dict[str, float]] = []
+            self.rows = CurveFile(out / "eval_curve.csv", ["steps", "success_rate", "final_error_mm", "wall_s"])
             self.first_95: int | None = None
 
         def _on_step(self) -> bool:
@@ -199,7 +228,7 @@ def train(
             r = _evaluate_policy(env_id, env_kwargs, model, venv, d, fixed, periodic_eval_episodes, seed + 20_000)
             row = {"steps": float(self.num_timesteps), "success_rate": r["success_rate"],
                    "final_error_mm": r["final_error_mm_mean"], "wall_s": time.time() - t0}
-            self.rows.append(row)
+            self.rows.add(row)
             self.logger.record("eval/success_rate", r["success_rate"])
             self.logger.record("eval/final_error_mm", r["final_error_mm_mean"])
             if self.first_95 is None and r["success_rate"] >= 0.95:
@@ -220,25 +249,19 @@ def train(
         print(f"interrupted at {model.num_timesteps} steps: saving the run", file=sys.stderr)
     finally:
         model.logger.close()
+        stats.curve.close()
+        evaluator.rows.close()
     wall = time.time() - t0
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     if dist is None:
         dist = DesignDistribution(mean=venv.venv.design()["mean"], std=np.zeros(n), goal_gain=np.zeros((n, 3)))
     dist.save(str(out / "design.json"))
-    with open(out / "curve.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["steps", "success_rate", "episode_return", "wall_s"])
-        w.writeheader()
-        w.writerows(stats.curve)
-    with open(out / "eval_curve.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["steps", "success_rate", "final_error_mm", "wall_s"])
-        w.writeheader()
-        w.writerows(evaluator.rows)
     result = evaluate(out, episodes=eval_episodes, seed=seed + 10_000)
     result.update({"train_wall_s": wall, "train_steps": int(model.num_timesteps), "design_mean": dist.mean.tolist(),
                    "design_std": dist.std.tolist(), "first_step_eval_success_95": evaluator.first_95,
                    "wall_s_at_eval_success_95": next((r["wall_s"] for r in evaluator.rows if r["success_rate"] >= 0.95), None),
-                   "train_episode_success_last_100": stats.curve[-1]["success_rate"] if stats.curve else None,
+                   "train_episode_success_last_100": stats.curve[-1]["success_rate"] if len(stats.curve) else None,
                    "interrupted": interrupted})
     (out / "result.json").write_text(json.dumps({k: v for k, v in result.items() if k != "trajectories"}, indent=1))
     return result
