@@ -104,3 +104,39 @@ def test_curve_rows_are_on_disk_as_they_come(tmp_path):
     assert len(curve) == 2 and curve[-1]["final_error_mm"] == 164.6
     assert [r["steps"] for r in curve] == [100.0, 200.0]
     curve.close()
+
+
+def test_a_run_resumes_where_it_stopped(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from reconf.train import main
+
+    first, second = tmp_path / "first", tmp_path / "second"
+    common = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1",
+              "--eval-every", "1000"]
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--design", "coopt", "--env", "max_steps=30",
+                 "--out", str(first), *common]) == 0
+    done = json.loads((first / "result.json").read_text())["train_steps"]
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--resume", str(first), "--out", str(second),
+                 *common]) == 0
+    settings = json.loads((second / "settings.json").read_text())
+    assert settings["resumed_from"] == {"run": str(first), "steps": done}
+    assert settings["env_kwargs"] == {"max_steps": 30} and settings["design"] == "coopt"
+    result = json.loads((second / "result.json").read_text())
+    assert result["train_steps"] >= done + 2048
+    # The curves hold the first run's rows, then the resumed run's, steps increasing.
+    evals = [float(r.split(",")[0]) for r in (second / "eval_curve.csv").read_text().splitlines()[1:]]
+    first_evals = (first / "eval_curve.csv").read_text().splitlines()[1:]
+    assert len(evals) > len(first_evals) and evals == sorted(evals)
+    # The learning-rate schedule goes on from the first run's progress.
+    rows = (second / "progress.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    # At the first update the overall progress is past half (a fresh schedule would be near 2.5e-4).
+    lrs = [dict(zip(header, r.split(",")))["train/learning_rate"] for r in rows[1:]]
+    first_lr = float(next(v for v in lrs if v))
+    assert 0.0 < first_lr <= 2.5e-4 * 0.5
+    # Environment keywords or a design beside --resume are refused: the run's own are used.
+    with pytest.raises(SystemExit):
+        main(["reconf/OrigamiReachKinematic-v0", "--resume", str(first), "--design", "fixed:1.0", "--out",
+              str(tmp_path / "x")])
+    with pytest.raises(SystemExit, match="not a reconf-train output folder"):
+        main(["reconf/OrigamiReachKinematic-v0", "--resume", str(tmp_path / "nothing"), "--out", str(tmp_path / "y")])

@@ -72,11 +72,18 @@ class CurveFile:
     """A training curve kept in memory and on disk at once: each row is written and flushed as it
     comes, so that a run killed part-way (not only one stopped with Ctrl-C) keeps its curves."""
 
-    def __init__(self, path: str | os.PathLike[str], fields: list[str]) -> None:
-        self.rows: list[dict[str, float]] = []
+    def __init__(self, path: str | os.PathLike[str], fields: list[str], earlier: str | os.PathLike[str] | None = None) -> None:
+        """``earlier``: a curve file whose rows come first (the run this one resumes)."""
+        first: list[dict[str, float]] = []
+        if earlier is not None and Path(earlier).exists():
+            with open(earlier, newline="") as f:
+                first = [{k: float(r[k]) for k in fields if r.get(k) not in (None, "")} for r in csv.DictReader(f)]
+        self.rows = []
         self._f = open(path, "w", newline="")
         self._w = csv.DictWriter(self._f, fieldnames=fields)
         self._w.writeheader()
+        for row in first:
+            self.add(row)
         self._f.flush()
 
     def add(self, row: dict[str, float]) -> None:
@@ -119,8 +126,16 @@ def train(
     progress: bool = True,
     torch_threads: int = 1,
     report: Any = None,
+    resume: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
-    """Trains and saves into ``out``; returns the final evaluation and timings."""
+    """Trains and saves into ``out``; returns the final evaluation and timings.
+
+    ``resume``: a finished (or interrupted) output folder to go on from for ``steps`` more
+    steps, with its policy, observation statistics, design distribution and curves. Its
+    environment, design setting and PPO settings are used (``env_id`` must match; the
+    arguments for those are ignored), and the learning-rate and entropy schedules continue as
+    those of one run of the steps done plus ``steps``: linear in the overall progress, so a
+    2 M run resumed for 2 M more ends its schedules as a 4 M run does."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
@@ -133,6 +148,18 @@ def train(
 
     torch.set_num_threads(torch_threads)
     out = Path(out)
+    prev = None if resume is None else Path(resume)
+    if prev is not None:
+        missing = [f for f in ("settings.json", "model.zip", "vecnormalize.pkl", "design.json") if not (prev / f).exists()]
+        if missing:
+            raise SystemExit(f"--resume {prev}: not a reconf-train output folder (missing {', '.join(missing)})")
+        saved = json.loads((prev / "settings.json").read_text())
+        if saved["env_id"] != env_id:
+            raise SystemExit(f"--resume {prev}: that run trained {saved['env_id']}, not {env_id}")
+        env_kwargs, design, num_envs = saved["env_kwargs"], saved["design"], saved["num_envs"]
+        ppo = saved["ppo"]
+        lr, (ent_start, ent_end) = ppo["lr"][0], ppo["ent_coef"]
+        n_steps, batch_size, n_epochs, gamma = ppo["n_steps"], ppo["batch_size"], ppo["n_epochs"], ppo["gamma"]
     out.mkdir(parents=True, exist_ok=True)
     env_kwargs = dict(env_kwargs or {})
     venv = make_sb3_vec_env(env_id, num_envs, **env_kwargs)
@@ -141,7 +168,11 @@ def train(
     if kind == "fixed":
         venv.set_design(fixed, np.zeros(n))
     venv.seed(seed)
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+    if prev is None:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+    else:
+        venv = VecNormalize.load(str(prev / "vecnormalize.pkl"), venv)
+        venv.training, venv.norm_reward = True, True
     settings = {
         "env_id": env_id,
         "env_kwargs": env_kwargs,
@@ -152,26 +183,36 @@ def train(
         "ppo": {"lr": [lr, 0.0], "ent_coef": [ent_start, ent_end], "n_steps": n_steps, "batch_size": batch_size,
                 "n_epochs": n_epochs, "gamma": gamma, "net_arch": [64, 64], "activation": "ReLU"},
     }
+    if prev is None:
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            learning_rate=lambda p: lr * p,
+            n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_epochs,
+            gamma=gamma,
+            ent_coef=ent_start,
+            policy_kwargs={"net_arch": [64, 64], "activation_fn": torch.nn.ReLU},
+            seed=seed,
+            verbose=0,
+            device="cpu",
+        )
+        done = 0
+    else:
+        schedule = lambda p: lr * p  # noqa: E731  (the same schedule as a fresh run's)
+        model = PPO.load(prev / "model.zip", env=venv, device="cpu",
+                         custom_objects={"learning_rate": schedule, "lr_schedule": schedule})
+        model.set_random_seed(seed)
+        done = int(model.num_timesteps)
+        settings.update({"steps": done + steps, "resumed_from": {"run": str(prev), "steps": done}})
     (out / "settings.json").write_text(json.dumps(settings, indent=1))
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        learning_rate=lambda p: lr * p,
-        n_steps=n_steps,
-        batch_size=batch_size,
-        n_epochs=n_epochs,
-        gamma=gamma,
-        ent_coef=ent_start,
-        policy_kwargs={"net_arch": [64, 64], "activation_fn": torch.nn.ReLU},
-        seed=seed,
-        verbose=0,
-        device="cpu",
-    )
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     dist = None
     callbacks: list[Any] = [LinearEntropy(ent_start, ent_end)]
     if kind.startswith("coopt"):
-        dist = DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal"))
+        dist = (DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal")) if prev is None
+                else DesignDistribution.from_json(json.loads((prev / "design.json").read_text())))
         callbacks.append(CoOptimisation(dist, save_path=str(out / "design.json")))
     # Checkpoints keep the observation statistics beside the policy, so that each can be evaluated.
     callbacks.append(CheckpointCallback(max(checkpoint_every // num_envs, 1), str(out / "checkpoints"), name_prefix="ppo",
@@ -185,7 +226,8 @@ def train(
             super().__init__(0)
             self.succ: list[bool] = []
             self.rets: list[float] = []
-            self.curve = CurveFile(out / "curve.csv", ["steps", "success_rate", "episode_return", "wall_s"])
+            self.curve = CurveFile(out / "curve.csv", ["steps", "success_rate", "episode_return", "wall_s"],
+                                   None if prev is None else prev / "curve.csv")
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -216,8 +258,9 @@ def train(
 
         def __init__(self) -> None:
             super().__init__(0)
-            self.next = eval_every
-            self.rows = CurveFile(out / "eval_curve.csv", ["steps", "success_rate", "final_error_mm", "wall_s"])
+            self.next = eval_every * (done // eval_every + 1) if eval_every > 0 else 0
+            self.rows = CurveFile(out / "eval_curve.csv", ["steps", "success_rate", "final_error_mm", "wall_s"],
+                                  None if prev is None else prev / "eval_curve.csv")
             self.first_95: int | None = None
 
         def _on_step(self) -> bool:
@@ -241,7 +284,8 @@ def train(
     t0 = time.time()
     interrupted = False
     try:
-        model.learn(total_timesteps=steps, callback=CallbackList(callbacks), progress_bar=progress)
+        model.learn(total_timesteps=steps, callback=CallbackList(callbacks), progress_bar=progress,
+                    reset_num_timesteps=prev is None)
     except KeyboardInterrupt:
         # Ctrl-C (SIGINT) ends the training early but keeps everything learnt so far: the
         # policy, the statistics, the design and the curves are saved as at the end.
@@ -459,7 +503,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("env_id", help="reconf/OrigamiReachKinematic-v0 or reconf/OrigamiReachPhysics-v0")
     p.add_argument("--steps", type=int, default=1_000_000, help="environment steps")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--design", default="coopt", help="coopt, coopt-goal (goal-conditioned mean) or fixed:S1,... (N·m/rad)")
+    p.add_argument("--design", default=None,
+                   help="coopt (default), coopt-goal (goal-conditioned mean) or fixed:S1,... (N·m/rad)")
     p.add_argument("--out", default="runs/latest", help="output folder")
     p.add_argument("--num-envs", type=int, default=8, help="environments in the Rust batch")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE", help="environment keyword, e.g. payload=true")
@@ -472,10 +517,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-every", type=int, default=50_000, help="environment steps between evaluations (0: none)")
     p.add_argument("--checkpoint-every", type=int, default=200_000, help="environment steps between checkpoints")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--resume", default=None, metavar="RUN",
+                   help="go on from this output folder for --steps more steps (its env keywords, design and PPO settings)")
     a = p.parse_args(argv)
+    if a.resume is not None and (a.env or a.design is not None):
+        p.error("--resume takes the environment keywords and the design from the run it resumes: drop --env/--design")
+    if a.design is None:
+        a.design = "coopt"
     r = train(a.env_id, a.steps, a.seed, a.design, a.out, num_envs=a.num_envs, env_kwargs=parse_env_kwargs(a.env),
               ent_start=a.ent_start, ent_end=a.ent_end, lr=a.lr, n_steps=a.n_steps, batch_size=a.batch_size,
-              eval_episodes=a.eval_episodes, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, progress=not a.no_progress)
+              eval_episodes=a.eval_episodes, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, progress=not a.no_progress,
+              resume=a.resume)
     print(f"trained {r['train_steps']} steps in {r['train_wall_s']:.0f} s; evaluation: success {r['success_rate']:.0%}, "
           f"final error {r['final_error_mm_mean']:.2f} mm (mean); design mean {np.round(r['design_mean'], 2).tolist()} N·m/rad")
     print(f"saved: {a.out}/model.zip, vecnormalize.pkl, design.json, progress.csv, result.json")
