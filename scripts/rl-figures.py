@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import os
 import subprocess
 import tempfile
@@ -103,6 +104,7 @@ def final_shape(cli: str, settings: dict, result: dict, out: Path) -> None:
     n = kw.get("modules", 5)
     t = result["trajectories"][0]
     last = t["steps"][-1]
+    # Rounded down: a tendon the environment clipped to its reach must not print beyond it.
     d = [last[f"tendon_{i}_displacement_mm"] for i in (1, 2, 3)]
     lines = []
     for m in range(n):
@@ -114,7 +116,7 @@ def final_shape(cli: str, settings: dict, result: dict, out: Path) -> None:
         stack = os.path.join(tmp, "stack.toml")
         Path(stack).write_text("\n".join(lines))
         subprocess.run([cli, "solve-shape", "--stack", stack, "--tendons", "three", "--stiffness",
-                        ",".join(f"{v:.4f}" for v in t["stiffness"]), "--tendon-mm", ",".join(f"{v:.4f}" for v in d),
+                        ",".join(f"{v:.4f}" for v in t["stiffness"]), "--tendon-mm", ",".join(f"{math.floor(v * 1e4) / 1e4:.4f}" for v in d),
                         "--plot", str(out)], check=True, capture_output=True)
 
 
@@ -143,7 +145,7 @@ def main() -> None:
         st = evaluate(run, episodes=50, seed=4242, deterministic=False, sample_design=True)
         design = ", ".join(f"{m:.2f} ({s:.2f})" for m, s in zip(res["design_mean"], res["design_std"]))
         train_succ = res.get("train_episode_success_last_100")
-        print(f"| {name} | {res['train_steps']:,} | {res['train_wall_s']:.0f} | "
+        print(f"| {name} | {res['train_steps']:,} | {res.get('total_train_wall_s', res['train_wall_s']):.0f} | "
               f"{f'{first:,} ({wall95:.0f} s)' if first is not None else 'not reached'} | "
               f"{res['success_rate']:.0%}, {res['final_error_mm_mean']:.2f} mm | "
               f"{st['success_rate']:.0%}, median {st['final_error_mm_median']:.2f} mm | "

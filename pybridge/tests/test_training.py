@@ -123,10 +123,14 @@ def test_a_run_resumes_where_it_stopped(tmp_path):
     assert settings["env_kwargs"] == {"max_steps": 30} and settings["design"] == "coopt"
     result = json.loads((second / "result.json").read_text())
     assert result["train_steps"] >= done + 2048
+    earlier_wall = json.loads((first / "result.json").read_text())["train_wall_s"]
+    assert result["total_train_wall_s"] == pytest.approx(earlier_wall + result["train_wall_s"])
     # The curves hold the first run's rows, then the resumed run's, steps increasing.
     evals = [float(r.split(",")[0]) for r in (second / "eval_curve.csv").read_text().splitlines()[1:]]
     first_evals = (first / "eval_curve.csv").read_text().splitlines()[1:]
     assert len(evals) > len(first_evals) and evals == sorted(evals)
+    walls = [float(r.split(",")[3]) for r in (second / "eval_curve.csv").read_text().splitlines()[1:]]
+    assert walls == sorted(walls)  # the resumed rows' clock goes on from the first run's
     # The learning-rate schedule goes on from the first run's progress.
     rows = (second / "progress.csv").read_text().splitlines()
     header = rows[0].split(",")

@@ -281,7 +281,13 @@ def train(
     stats = _Stats()
     evaluator = _Evaluate()
     callbacks += [stats, evaluator]
-    t0 = time.time()
+    # A resumed run's clock goes on from the earlier run's training time, so that the curves'
+    # wall_s and the result's total_train_wall_s count the whole training.
+    earlier_wall = 0.0
+    if prev is not None and (prev / "result.json").exists():
+        earlier = json.loads((prev / "result.json").read_text())
+        earlier_wall = float(earlier.get("total_train_wall_s", earlier.get("train_wall_s", 0.0)))
+    t0 = time.time() - earlier_wall
     interrupted = False
     try:
         model.learn(total_timesteps=steps, callback=CallbackList(callbacks), progress_bar=progress,
@@ -295,14 +301,15 @@ def train(
         model.logger.close()
         stats.curve.close()
         evaluator.rows.close()
-    wall = time.time() - t0
+    total_wall = time.time() - t0
+    wall = total_wall - earlier_wall
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     if dist is None:
         dist = DesignDistribution(mean=venv.venv.design()["mean"], std=np.zeros(n), goal_gain=np.zeros((n, 3)))
     dist.save(str(out / "design.json"))
     result = evaluate(out, episodes=eval_episodes, seed=seed + 10_000)
-    result.update({"train_wall_s": wall, "train_steps": int(model.num_timesteps), "design_mean": dist.mean.tolist(),
+    result.update({"train_wall_s": wall, "total_train_wall_s": total_wall, "train_steps": int(model.num_timesteps), "design_mean": dist.mean.tolist(),
                    "design_std": dist.std.tolist(), "first_step_eval_success_95": evaluator.first_95,
                    "wall_s_at_eval_success_95": next((r["wall_s"] for r in evaluator.rows if r["success_rate"] >= 0.95), None),
                    "train_episode_success_last_100": stats.curve[-1]["success_rate"] if len(stats.curve) else None,
