@@ -101,8 +101,7 @@ def test_curve_rows_are_on_disk_as_they_come(tmp_path):
     curve.add({"steps": 100.0, "final_error_mm": 204.8})
     curve.add({"steps": 200.0, "final_error_mm": 164.6})
     assert path.read_text().splitlines()[1:] == ["100.0,204.8", "200.0,164.6"]
-    assert len(curve) == 2 and curve[-1]["final_error_mm"] == 164.6
-    assert [r["steps"] for r in curve] == [100.0, 200.0]
+    assert [r["steps"] for r in curve.rows] == [100.0, 200.0] and curve.rows[-1]["final_error_mm"] == 164.6
     curve.close()
 
 

@@ -82,9 +82,9 @@ class CurveFile:
         self._f = open(path, "w", newline="")
         self._w = csv.DictWriter(self._f, fieldnames=fields)
         self._w.writeheader()
+        self._f.flush()
         for row in first:
             self.add(row)
-        self._f.flush()
 
     def add(self, row: dict[str, float]) -> None:
         self.rows.append(row)
@@ -93,15 +93,6 @@ class CurveFile:
 
     def close(self) -> None:
         self._f.close()
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def __getitem__(self, i: int) -> dict[str, float]:
-        return self.rows[i]
-
-    def __iter__(self) -> Any:
-        return iter(self.rows)
 
 
 def train(
@@ -183,11 +174,12 @@ def train(
         "ppo": {"lr": [lr, 0.0], "ent_coef": [ent_start, ent_end], "n_steps": n_steps, "batch_size": batch_size,
                 "n_epochs": n_epochs, "gamma": gamma, "net_arch": [64, 64], "activation": "ReLU"},
     }
+    schedule = lambda p: lr * p  # noqa: E731  (linear to 0 in the overall progress)
     if prev is None:
         model = PPO(
             "MlpPolicy",
             venv,
-            learning_rate=lambda p: lr * p,
+            learning_rate=schedule,
             n_steps=n_steps,
             batch_size=batch_size,
             n_epochs=n_epochs,
@@ -200,7 +192,6 @@ def train(
         )
         done = 0
     else:
-        schedule = lambda p: lr * p  # noqa: E731  (the same schedule as a fresh run's)
         model = PPO.load(prev / "model.zip", env=venv, device="cpu",
                          custom_objects={"learning_rate": schedule, "lr_schedule": schedule})
         model.set_random_seed(seed)
@@ -311,8 +302,8 @@ def train(
     result = evaluate(out, episodes=eval_episodes, seed=seed + 10_000)
     result.update({"train_wall_s": wall, "total_train_wall_s": total_wall, "train_steps": int(model.num_timesteps), "design_mean": dist.mean.tolist(),
                    "design_std": dist.std.tolist(), "first_step_eval_success_95": evaluator.first_95,
-                   "wall_s_at_eval_success_95": next((r["wall_s"] for r in evaluator.rows if r["success_rate"] >= 0.95), None),
-                   "train_episode_success_last_100": stats.curve[-1]["success_rate"] if len(stats.curve) else None,
+                   "wall_s_at_eval_success_95": next((r["wall_s"] for r in evaluator.rows.rows if r["success_rate"] >= 0.95), None),
+                   "train_episode_success_last_100": stats.curve.rows[-1]["success_rate"] if stats.curve.rows else None,
                    "interrupted": interrupted})
     (out / "result.json").write_text(json.dumps({k: v for k, v in result.items() if k != "trajectories"}, indent=1))
     return result
