@@ -118,7 +118,7 @@ def test_a_run_resumes_where_it_stopped(tmp_path):
     assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--resume", str(first), "--out", str(second),
                  *common]) == 0
     settings = json.loads((second / "settings.json").read_text())
-    assert settings["resumed_from"] == {"run": str(first), "steps": done}
+    assert settings["resumed_from"] == {"run": str(first), "from": "model.zip", "design": "design.json", "steps": done}
     assert settings["env_kwargs"] == {"max_steps": 30} and settings["design"] == "coopt"
     result = json.loads((second / "result.json").read_text())
     assert result["train_steps"] >= done + 2048
@@ -143,3 +143,40 @@ def test_a_run_resumes_where_it_stopped(tmp_path):
               str(tmp_path / "x")])
     with pytest.raises(SystemExit, match="not a reconf-train output folder"):
         main(["reconf/OrigamiReachKinematic-v0", "--resume", str(tmp_path / "nothing"), "--out", str(tmp_path / "y")])
+
+
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from reconf.train import main
+
+    run, more = tmp_path / "run", tmp_path / "more"
+    common = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1",
+              "--eval-every", "512", "--checkpoint-every", "1024"]
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--design", "coopt", "--env", "max_steps=30",
+                 "--out", str(run), *common]) == 0
+    ck = run / "checkpoints"
+    assert {p.name for p in ck.iterdir()} >= {"ppo_1024_steps.zip", "ppo_vecnormalize_1024_steps.pkl",
+                                               "ppo_design_1024_steps.json"}
+    # As a run killed after its checkpoint at 1024 steps leaves it: no end files, later rows in the curves.
+    for f in ("model.zip", "vecnormalize.pkl", "result.json", "ppo_2048_steps.zip"):
+        (run / f if f != "ppo_2048_steps.zip" else ck / f).unlink()
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "1024", "--resume", str(run), "--out", str(more),
+                 *common]) == 0
+    settings = json.loads((more / "settings.json").read_text())
+    assert settings["resumed_from"] == {"run": str(run), "from": "checkpoints/ppo_1024_steps.zip",
+                                        "design": "checkpoints/ppo_design_1024_steps.json", "steps": 1024}
+    assert settings["steps"] == 2048
+    # The curves go on from the checkpoint: the killed run's rows after it are left out.
+    evals = [float(r.split(",")[0]) for r in (more / "eval_curve.csv").read_text().splitlines()[1:]]
+    assert evals == sorted(evals) and evals.count(1024.0) <= 1 and 1536.0 in evals
+    assert [s for s in evals if s <= 1024] == [512.0, 1024.0]
+    steps = [float(r.split(",")[0]) for r in (more / "curve.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(steps) and len(steps) == len(set(steps))
+    result = json.loads((more / "result.json").read_text())
+    assert result["train_steps"] >= 2048 and result["total_train_wall_s"] > result["train_wall_s"]
+    # A checkpoint named goes on from that one; a name that is not one is refused.
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "256", "--resume", str(ck / "ppo_1024_steps.zip"),
+                 "--out", str(tmp_path / "again"), *common]) == 0
+    (ck / "ppo_best.zip").write_bytes(b"")
+    with pytest.raises(SystemExit, match="not a checkpoint"):
+        main(["reconf/OrigamiReachKinematic-v0", "--resume", str(ck / "ppo_best.zip"), "--out", str(tmp_path / "z")])

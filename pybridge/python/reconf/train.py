@@ -10,7 +10,10 @@ reach environments, as section 4.2.2 trains them (MLP 64x64 ReLU, entropy coeffi
 The output folder holds ``model.zip`` (the policy), ``vecnormalize.pkl`` (the observation
 statistics), ``design.json`` (the learned design distribution: mean and std in N·m/rad),
 ``settings.json`` (environment id and keywords, training settings), ``progress.csv`` and
-TensorBoard logs, ``checkpoints/`` and ``eval/`` (periodic evaluation on 20 episodes).
+TensorBoard logs, ``curve.csv`` (training-episode success per rollout), ``eval_curve.csv``
+(the periodic evaluation), ``result.json`` (the final one) and ``checkpoints/`` (policy,
+observation statistics and design distribution every ``--checkpoint-every`` steps:
+``--resume`` goes on from them when a run was killed).
 """
 
 from __future__ import annotations
@@ -68,16 +71,85 @@ def parse_design(text: str, n: int) -> tuple[str, np.ndarray | None]:
     raise SystemExit(f"--design must be coopt, coopt-goal or fixed:S1,..., got {text!r}")
 
 
+def read_curve(path: str | os.PathLike[str], fields: list[str], until_steps: int | None = None) -> list[dict[str, float]]:
+    """The rows of a curve file (none if it is missing), up to ``until_steps`` when given."""
+    if not Path(path).exists():
+        return []
+    with open(path, newline="") as f:
+        rows = [{k: float(r[k]) for k in fields if r.get(k) not in (None, "")} for r in csv.DictReader(f)]
+    return [r for r in rows if until_steps is None or r.get("steps", 0.0) <= until_steps]
+
+
+class ResumePoint:
+    """Where ``--resume`` goes on from: the end of a run (its ``model.zip``) or, for a run that
+    was killed part-way, a checkpoint (the newest one in ``RUN/checkpoints`` that has its
+    observation statistics, or the ``ppo_N_steps.zip`` named)."""
+
+    def __init__(self, arg: str | os.PathLike[str]) -> None:
+        p = Path(arg)
+        self.checkpoint_steps: int | None = None
+        if p.is_file() and p.suffix == ".zip" and p.parent.name == "checkpoints":
+            self.run, self.checkpoint_steps = p.parent.parent, self._steps_of(p)
+            if self.checkpoint_steps is None:
+                raise SystemExit(f"--resume {p}: not a checkpoint (expected checkpoints/ppo_N_steps.zip)")
+        elif p.is_dir() and (p / "model.zip").exists():
+            self.run = p
+        elif p.is_dir():
+            self.run = p
+            done = [s for s in (self._steps_of(c) for c in (p / "checkpoints").glob("ppo_*_steps.zip")) if s is not None
+                    and self._vecnormalize(s).exists()]
+            if not done:
+                raise SystemExit(f"--resume {p}: not a reconf-train output folder (missing model.zip and no checkpoints)")
+            self.checkpoint_steps = max(done)
+        else:
+            raise SystemExit(f"--resume {p}: not a reconf-train output folder or checkpoint")
+        if not (self.run / "settings.json").exists():
+            raise SystemExit(f"--resume {p}: not a reconf-train output folder (missing settings.json)")
+        self.settings = json.loads((self.run / "settings.json").read_text())
+        c = self.checkpoint_steps
+        self.model = self.run / "model.zip" if c is None else self.run / "checkpoints" / f"ppo_{c}_steps.zip"
+        self.vecnormalize = self.run / "vecnormalize.pkl" if c is None else self._vecnormalize(c)
+        # The design distribution at the checkpoint; runs from before checkpoints held it have
+        # only the folder's design.json, a few updates ahead of the checkpoint's policy.
+        at = self.run / "checkpoints" / f"ppo_design_{c}_steps.json"
+        self.design = at if c is not None and at.exists() else self.run / "design.json"
+        missing = [str(f.relative_to(self.run)) for f in (self.model, self.vecnormalize) if not f.exists()]
+        if self.settings["design"].startswith("coopt") and not self.design.exists():
+            missing.append(str(self.design.relative_to(self.run)))
+        if missing:
+            raise SystemExit(f"--resume {p}: not a reconf-train output folder (missing {', '.join(missing)})")
+
+    def _vecnormalize(self, steps: int) -> Path:
+        return self.run / "checkpoints" / f"ppo_vecnormalize_{steps}_steps.pkl"
+
+    @staticmethod
+    def _steps_of(path: Path) -> int | None:
+        parts = path.stem.split("_")
+        return int(parts[1]) if len(parts) == 3 and parts[0] == "ppo" and parts[2] == "steps" and parts[1].isdigit() else None
+
+    def earlier_wall_s(self) -> float:
+        """Training time before this point: the run's total at its end, or the clock of the
+        last curve row at or before the checkpoint."""
+        if self.checkpoint_steps is None and (self.run / "result.json").exists():
+            r = json.loads((self.run / "result.json").read_text())
+            return float(r.get("total_train_wall_s", r.get("train_wall_s", 0.0)))
+        rows = read_curve(self.run / "curve.csv", ["steps", "wall_s"], self.checkpoint_steps)
+        return max((r.get("wall_s", 0.0) for r in rows), default=0.0)
+
+    def describe(self) -> dict[str, Any]:
+        return {"run": str(self.run), "from": str(self.model.relative_to(self.run)),
+                "design": str(self.design.relative_to(self.run))}
+
+
 class CurveFile:
     """A training curve kept in memory and on disk at once: each row is written and flushed as it
     comes, so that a run killed part-way (not only one stopped with Ctrl-C) keeps its curves."""
 
-    def __init__(self, path: str | os.PathLike[str], fields: list[str], earlier: str | os.PathLike[str] | None = None) -> None:
-        """``earlier``: a curve file whose rows come first (the run this one resumes)."""
-        first: list[dict[str, float]] = []
-        if earlier is not None and Path(earlier).exists():
-            with open(earlier, newline="") as f:
-                first = [{k: float(r[k]) for k in fields if r.get(k) not in (None, "")} for r in csv.DictReader(f)]
+    def __init__(self, path: str | os.PathLike[str], fields: list[str], earlier: str | os.PathLike[str] | None = None,
+                 until_steps: int | None = None) -> None:
+        """``earlier``: a curve file whose rows come first (the run this one resumes), those
+        past ``until_steps`` left out (a resume from a checkpoint goes on from there)."""
+        first = [] if earlier is None else read_curve(earlier, fields, until_steps)
         self.rows = []
         self._f = open(path, "w", newline="")
         self._w = csv.DictWriter(self._f, fieldnames=fields)
@@ -122,7 +194,9 @@ def train(
     """Trains and saves into ``out``; returns the final evaluation and timings.
 
     ``resume``: a finished (or interrupted) output folder to go on from for ``steps`` more
-    steps, with its policy, observation statistics, design distribution and curves. Its
+    steps, with its policy, observation statistics, design distribution and curves; a folder
+    of a killed run (no ``model.zip``) goes on from its newest checkpoint, and a checkpoint's
+    ``checkpoints/ppo_N_steps.zip`` from that one, its curves cut at that step. Its
     environment, design setting and PPO settings are used (``env_id`` must match; the
     arguments for those are ignored), and the learning-rate and entropy schedules continue as
     those of one run of the steps done plus ``steps``: linear in the overall progress, so a
@@ -139,14 +213,11 @@ def train(
 
     torch.set_num_threads(torch_threads)
     out = Path(out)
-    prev = None if resume is None else Path(resume)
-    if prev is not None:
-        missing = [f for f in ("settings.json", "model.zip", "vecnormalize.pkl", "design.json") if not (prev / f).exists()]
-        if missing:
-            raise SystemExit(f"--resume {prev}: not a reconf-train output folder (missing {', '.join(missing)})")
-        saved = json.loads((prev / "settings.json").read_text())
+    point = None if resume is None else ResumePoint(resume)
+    if point is not None:
+        saved = point.settings
         if saved["env_id"] != env_id:
-            raise SystemExit(f"--resume {prev}: that run trained {saved['env_id']}, not {env_id}")
+            raise SystemExit(f"--resume {resume}: that run trained {saved['env_id']}, not {env_id}")
         env_kwargs, design, num_envs = saved["env_kwargs"], saved["design"], saved["num_envs"]
         ppo = saved["ppo"]
         lr, (ent_start, ent_end) = ppo["lr"][0], ppo["ent_coef"]
@@ -159,10 +230,10 @@ def train(
     if kind == "fixed":
         venv.set_design(fixed, np.zeros(n))
     venv.seed(seed)
-    if prev is None:
+    if point is None:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
     else:
-        venv = VecNormalize.load(str(prev / "vecnormalize.pkl"), venv)
+        venv = VecNormalize.load(str(point.vecnormalize), venv)
         venv.training, venv.norm_reward = True, True
     settings = {
         "env_id": env_id,
@@ -175,7 +246,7 @@ def train(
                 "n_epochs": n_epochs, "gamma": gamma, "net_arch": [64, 64], "activation": "ReLU"},
     }
     schedule = lambda p: lr * p  # noqa: E731  (linear to 0 in the overall progress)
-    if prev is None:
+    if point is None:
         model = PPO(
             "MlpPolicy",
             venv,
@@ -192,22 +263,34 @@ def train(
         )
         done = 0
     else:
-        model = PPO.load(prev / "model.zip", env=venv, device="cpu",
+        model = PPO.load(point.model, env=venv, device="cpu",
                          custom_objects={"learning_rate": schedule, "lr_schedule": schedule})
         model.set_random_seed(seed)
         done = int(model.num_timesteps)
-        settings.update({"steps": done + steps, "resumed_from": {"run": str(prev), "steps": done}})
+        settings.update({"steps": done + steps, "resumed_from": {**point.describe(), "steps": done}})
+        if point.checkpoint_steps is not None:
+            print(f"resuming {point.run} from its checkpoint at {done} steps ({point.describe()['from']}, design from "
+                  f"{point.describe()['design']})", file=sys.stderr)
     (out / "settings.json").write_text(json.dumps(settings, indent=1))
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     dist = None
     callbacks: list[Any] = [LinearEntropy(ent_start, ent_end)]
     if kind.startswith("coopt"):
-        dist = (DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal")) if prev is None
-                else DesignDistribution.from_json(json.loads((prev / "design.json").read_text())))
+        dist = (DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal")) if point is None
+                else DesignDistribution.from_json(json.loads(point.design.read_text())))
         callbacks.append(CoOptimisation(dist, save_path=str(out / "design.json")))
-    # Checkpoints keep the observation statistics beside the policy, so that each can be evaluated.
-    callbacks.append(CheckpointCallback(max(checkpoint_every // num_envs, 1), str(out / "checkpoints"), name_prefix="ppo",
-                                        save_vecnormalize=True))
+    class _Checkpoint(CheckpointCallback):
+        """SB3's checkpoints (policy and observation statistics, so that each can be evaluated)
+        with the design distribution of the same step, so that a killed run resumes from one."""
+
+        def _on_step(self) -> bool:
+            go_on = super()._on_step()
+            if dist is not None and self.n_calls % self.save_freq == 0:
+                dist.save(os.path.join(self.save_path, f"{self.name_prefix}_design_{self.num_timesteps}_steps.json"))
+            return go_on
+
+    callbacks.append(_Checkpoint(max(checkpoint_every // num_envs, 1), str(out / "checkpoints"), name_prefix="ppo",
+                                 save_vecnormalize=True))
 
     class _Stats(BaseCallback):
         """Success rate of the finished training episodes, logged per rollout (and reported to
@@ -218,7 +301,7 @@ def train(
             self.succ: list[bool] = []
             self.rets: list[float] = []
             self.curve = CurveFile(out / "curve.csv", ["steps", "success_rate", "episode_return", "wall_s"],
-                                   None if prev is None else prev / "curve.csv")
+                                   None if point is None else point.run / "curve.csv", done)
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -251,7 +334,7 @@ def train(
             super().__init__(0)
             self.next = eval_every * (done // eval_every + 1) if eval_every > 0 else 0
             self.rows = CurveFile(out / "eval_curve.csv", ["steps", "success_rate", "final_error_mm", "wall_s"],
-                                  None if prev is None else prev / "eval_curve.csv")
+                                  None if point is None else point.run / "eval_curve.csv", done)
             self.first_95: int | None = None
 
         def _on_step(self) -> bool:
@@ -274,15 +357,12 @@ def train(
     callbacks += [stats, evaluator]
     # A resumed run's clock goes on from the earlier run's training time, so that the curves'
     # wall_s and the result's total_train_wall_s count the whole training.
-    earlier_wall = 0.0
-    if prev is not None and (prev / "result.json").exists():
-        earlier = json.loads((prev / "result.json").read_text())
-        earlier_wall = float(earlier.get("total_train_wall_s", earlier.get("train_wall_s", 0.0)))
+    earlier_wall = 0.0 if point is None else point.earlier_wall_s()
     t0 = time.time() - earlier_wall
     interrupted = False
     try:
         model.learn(total_timesteps=steps, callback=CallbackList(callbacks), progress_bar=progress,
-                    reset_num_timesteps=prev is None)
+                    reset_num_timesteps=point is None)
     except KeyboardInterrupt:
         # Ctrl-C (SIGINT) ends the training early but keeps everything learnt so far: the
         # policy, the statistics, the design and the curves are saved as at the end.
@@ -516,7 +596,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint-every", type=int, default=200_000, help="environment steps between checkpoints")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--resume", default=None, metavar="RUN",
-                   help="go on from this output folder for --steps more steps (its env keywords, design and PPO settings)")
+                   help="go on from this output folder for --steps more steps (its env keywords, design and PPO settings): "
+                        "from its end, or from its newest checkpoint if it was killed, or from the checkpoints/ppo_N_steps.zip named")
     a = p.parse_args(argv)
     if a.resume is not None and (a.env or a.design is not None):
         p.error("--resume takes the environment keywords and the design from the run it resumes: drop --env/--design")
