@@ -210,6 +210,20 @@ pub struct ThreeTendonSolver {
     from_d: [f64; 3],
     /// The first fast-path miss of the current solve.
     miss: Option<FastPathMiss>,
+    /// The last solve's answer when it ended with a tendon blocked (see
+    /// [`Self::still_blocked`]): its design, shapes and displacements.
+    stall: Stall,
+}
+
+/// A blocked answer kept so that a command that only pulls its blocked tendons further,
+/// from that same state, gets the same answer without searching again.
+#[derive(Debug, Clone, Default)]
+struct Stall {
+    valid: bool,
+    stiff: Vec<[f64; 3]>,
+    shapes: Vec<ModuleShape>,
+    achieved: [f64; 3],
+    blocked: [Option<Blocked>; 3],
 }
 
 /// Tension below which a tendon counts as slack (N).
@@ -277,6 +291,7 @@ impl ThreeTendonSolver {
             from_shapes: Vec::with_capacity(n),
             from_d: [0.0; 3],
             miss: None,
+            stall: Stall::default(),
             rest_shapes,
             modules,
             sqp_free,
@@ -370,8 +385,42 @@ impl ThreeTendonSolver {
     /// Every displacement within [`Self::reach`] gets a shape. When the direct solve fails,
     /// the tendons are moved from where they are towards the command in adaptive steps, each
     /// warm-started from the last; a tendon that cannot move further stops there and is
-    /// reported in [`ThreeTendonSolution::blocked`].
+    /// reported in [`ThreeTendonSolution::blocked`]. Blocked is a property of the state: a
+    /// warm solve from a blocked answer that only pulls its blocked tendons further (the
+    /// others commanded where they are) returns that answer at once, as the search would
+    /// after failing again (a policy pressing against a stop costs nothing).
     pub fn solve_into(
+        &mut self,
+        stiffness: &[f64],
+        displacements: [f64; 3],
+        warm: bool,
+        method: Method,
+        out: &mut ThreeTendonSolution,
+    ) -> Result<()> {
+        let r = self.solve_into_searching(stiffness, displacements, warm, method, out);
+        let stalled = r.is_ok() && out.blocked.iter().any(Option::is_some);
+        self.stall.valid = stalled;
+        if stalled {
+            self.stall.stiff.clone_from(&self.stiff);
+            self.stall.shapes.clone_from(&out.shapes);
+            self.stall.achieved = out.achieved;
+            self.stall.blocked = out.blocked;
+        }
+        r
+    }
+
+    /// Whether `out` is the kept blocked answer for this design and `target` only pulls
+    /// its blocked tendons further.
+    fn still_blocked(&self, target: &[f64; 3], out: &ThreeTendonSolution) -> bool {
+        let st = &self.stall;
+        if !st.valid || st.stiff != self.stiff || out.achieved != st.achieved || out.shapes != st.shapes {
+            return false;
+        }
+        let further = |i: usize| st.blocked[i].is_some() && target[i] > st.achieved[i];
+        (0..3).any(further) && (0..3).all(|i| further(i) || target[i] == st.achieved[i])
+    }
+
+    fn solve_into_searching(
         &mut self,
         stiffness: &[f64],
         displacements: [f64; 3],
@@ -385,6 +434,11 @@ impl ThreeTendonSolver {
         self.miss = None;
         let same_design = self.prev_stiff == self.stiff;
         let n = self.modules.len();
+        if warm && self.still_blocked(&displacements, out) {
+            out.blocked = self.stall.blocked;
+            out.snap = false;
+            return Ok(());
+        }
         let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
         if method == Method::Separable && !no_tubes {
             return Err(OrigamiError::InvalidInput {

@@ -355,3 +355,59 @@ fn a_contact_stop_never_overshoots_the_command() {
         println!("{order:?}: {stops} stopped steps, final {:?} {:?}", out.achieved, out.blocked);
     }
 }
+
+/// A policy pressing its tendons against a stop (the RL case: blocked tendons pulled further
+/// at every step, the others where they are) gets the blocked answer at once, and it is the
+/// answer the search gives from that state; a release moves on from it.
+#[test]
+fn pulling_a_blocked_tendon_further_keeps_the_blocked_answer() {
+    let s = [2.34, 0.79, 0.71, 0.43, 2.19, 2.48, 0.9, 0.96, 0.82, 1.66, 1.42, 2.12, 0.84, 2.24, 1.37];
+    let mut solver = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+    let reach = solver.reach();
+    let mut out = ThreeTendonSolution::empty();
+    // Tendon 1 first, then tendon 0 with it, in 5 mm steps, as the policy does, until stopped.
+    let mut command = [0.0; 3];
+    let mut warm = false;
+    for _ in 0..60 {
+        if out.blocked.iter().any(Option::is_some) {
+            break;
+        }
+        command[1] = (out.achieved[1] + 5.0 * MM).min(reach[1]);
+        if out.achieved[1] > 25.0 * MM {
+            command[0] = (out.achieved[0] + 5.0 * MM).min(reach[0]);
+        }
+        solver.solve_into(&s, command, warm, Method::Auto, &mut out).expect("answer");
+        warm = true;
+    }
+    assert!(out.blocked.iter().any(Option::is_some), "the walk ends at a stop: {:?}", out.achieved);
+    let stop = out.clone();
+    let pressed =
+        [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
+    let pressed = [0, 1, 2].map(|i| pressed[i].min(reach[i]));
+    solver.solve_into(&s, pressed, true, Method::Auto, &mut out).expect("answer");
+    // The same answer, untouched (a search would have re-solved it: another solver report).
+    assert!(out == stop && out.shapes() == stop.shapes(), "kept answer {:?} vs {:?}", out.achieved, stop.achieved);
+    // A solver without the kept answer searches from the same state (re-solved there first)
+    // and stops at the same place, to the micrometre (its adaptive steps end within about
+    // 0.1 µm of where the first search ended).
+    let mut fresh = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+    let mut searched = stop.clone();
+    fresh.solve_into(&s, stop.achieved, true, Method::Auto, &mut searched).expect("answer");
+    fresh.solve_into(&s, pressed, true, Method::Auto, &mut searched).expect("answer");
+    assert_eq!(searched.blocked.map(|b| b.is_some()), stop.blocked.map(|b| b.is_some()));
+    for i in 0..3 {
+        assert!(
+            (searched.achieved[i] - stop.achieved[i]).abs() < 1e-3 * MM,
+            "{:?} vs {:?}",
+            searched.achieved,
+            stop.achieved
+        );
+    }
+    // Releasing a blocked tendon moves on from the stop.
+    let i = (0..3).find(|&i| stop.blocked[i].is_some()).expect("a blocked tendon");
+    let mut release = stop.achieved;
+    release[i] -= 2.0 * MM;
+    solver.solve_into(&s, release, true, Method::Auto, &mut out).expect("answer");
+    assert_eq!(out.achieved[i], release[i]);
+    assert!(out.blocked[i].is_none());
+}
