@@ -210,7 +210,7 @@ pub struct ThreeTendonSolver {
     from_d: [f64; 3],
     /// The first fast-path miss of the current solve.
     miss: Option<FastPathMiss>,
-    /// The last solve's answer when it ended with a tendon blocked (see
+    /// The last answer the continuation ended with a tendon blocked (see
     /// [`Self::still_blocked`]): its design, shapes and displacements.
     stall: Stall,
 }
@@ -219,7 +219,6 @@ pub struct ThreeTendonSolver {
 /// from that same state, gets the same answer without searching again.
 #[derive(Debug, Clone, Default)]
 struct Stall {
-    valid: bool,
     stiff: Vec<[f64; 3]>,
     shapes: Vec<ModuleShape>,
     achieved: [f64; 3],
@@ -397,48 +396,17 @@ impl ThreeTendonSolver {
         method: Method,
         out: &mut ThreeTendonSolution,
     ) -> Result<()> {
-        let r = self.solve_into_searching(stiffness, displacements, warm, method, out);
-        let stalled = r.is_ok() && out.blocked.iter().any(Option::is_some);
-        self.stall.valid = stalled;
-        if stalled {
-            self.stall.stiff.clone_from(&self.stiff);
-            self.stall.shapes.clone_from(&out.shapes);
-            self.stall.achieved = out.achieved;
-            self.stall.blocked = out.blocked;
-        }
-        r
-    }
-
-    /// Whether `out` is the kept blocked answer for this design and `target` only pulls
-    /// its blocked tendons further.
-    fn still_blocked(&self, target: &[f64; 3], out: &ThreeTendonSolution) -> bool {
-        let st = &self.stall;
-        if !st.valid || st.stiff != self.stiff || out.achieved != st.achieved || out.shapes != st.shapes {
-            return false;
-        }
-        let further = |i: usize| st.blocked[i].is_some() && target[i] > st.achieved[i];
-        (0..3).any(further) && (0..3).all(|i| further(i) || target[i] == st.achieved[i])
-    }
-
-    fn solve_into_searching(
-        &mut self,
-        stiffness: &[f64],
-        displacements: [f64; 3],
-        warm: bool,
-        method: Method,
-        out: &mut ThreeTendonSolution,
-    ) -> Result<()> {
         // The previous solve's design: a jump is only suspicious under the same stiffness.
         self.prev_stiff.clone_from(&self.stiff);
         self.check(stiffness, &displacements)?;
         self.miss = None;
-        let same_design = self.prev_stiff == self.stiff;
-        let n = self.modules.len();
         if warm && self.still_blocked(&displacements, out) {
             out.blocked = self.stall.blocked;
             out.snap = false;
             return Ok(());
         }
+        let same_design = self.prev_stiff == self.stiff;
+        let n = self.modules.len();
         let no_tubes = self.modules.iter().all(|g| g.tube_stiffness() == 0.0);
         if method == Method::Separable && !no_tubes {
             return Err(OrigamiError::InvalidInput {
@@ -482,6 +450,18 @@ impl ThreeTendonSolver {
             }
             Err(e) => Err(e),
         }
+    }
+
+    /// Whether `out` is the kept blocked answer for this design (the continuation's last
+    /// stop: the state it stopped in, whatever came between) and `target` only pulls its
+    /// blocked tendons further.
+    fn still_blocked(&self, target: &[f64; 3], out: &ThreeTendonSolution) -> bool {
+        let st = &self.stall;
+        if st.stiff != self.stiff || out.achieved != st.achieved || out.shapes != st.shapes {
+            return false;
+        }
+        let further = |i: usize| st.blocked[i].is_some() && target[i] > st.achieved[i];
+        (0..3).any(further) && (0..3).all(|i| further(i) || target[i] == st.achieved[i])
     }
 
     /// Whether `out` moved from the start shapes by more than the command's change explains.
@@ -594,6 +574,12 @@ impl ThreeTendonSolver {
         }
         out.blocked = blocked;
         out.snap = snap;
+        if blocked.iter().any(Option::is_some) {
+            self.stall.stiff.clone_from(&self.stiff);
+            self.stall.shapes.clone_from(&out.shapes);
+            self.stall.achieved = out.achieved;
+            self.stall.blocked = blocked;
+        }
         Ok(())
     }
 

@@ -267,10 +267,11 @@ def train(
                          custom_objects={"learning_rate": schedule, "lr_schedule": schedule})
         model.set_random_seed(seed)
         done = int(model.num_timesteps)
-        settings.update({"steps": done + steps, "resumed_from": {**point.describe(), "steps": done}})
+        source = point.describe()
+        settings.update({"steps": done + steps, "resumed_from": {**source, "steps": done}})
         if point.checkpoint_steps is not None:
-            print(f"resuming {point.run} from its checkpoint at {done} steps ({point.describe()['from']}, design from "
-                  f"{point.describe()['design']})", file=sys.stderr)
+            print(f"resuming {point.run} from its checkpoint at {done} steps ({source['from']}, design from "
+                  f"{source['design']})", file=sys.stderr)
     (out / "settings.json").write_text(json.dumps(settings, indent=1))
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     dist = None
