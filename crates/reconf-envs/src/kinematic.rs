@@ -16,7 +16,10 @@
 //!   the arm still (measured: 0 % success and the arm at rest after 1 M steps); with 20 it
 //!   moves towards the goal (see `docs/results-rl.md`);
 //! * a collision ends the episode (the model has no contact forces to stop the arm); reaching
-//!   the goal does not (the success bonus is paid on every step within 3 mm);
+//!   the goal does not (the success bonus is paid on every step within 3 mm). With
+//!   `block_on_collision` a colliding step is undone instead, as if the wall stopped the arm
+//!   where it was: the penalty is paid and the episode goes on, so the policy can explore
+//!   along the walls and every state it visits is collision-free;
 //! * the action changes the tendon displacements by at most 5 mm per step (the model is
 //!   quasi-static: a step is a new equilibrium), clipped to `[0, reach]`;
 //! * "the manipulator shape" in the observation is the diagonal lengths `B` (Eq. 4.8) and the
@@ -80,6 +83,9 @@ pub struct KinematicReachConfig {
     pub success_mm: f64,
     /// A collision ends the episode.
     pub terminate_on_collision: bool,
+    /// A colliding step is undone (the arm stays where it was) and the episode goes on; the
+    /// penalty is paid. Takes precedence over `terminate_on_collision`.
+    pub block_on_collision: bool,
     /// Reaching the goal ends the episode.
     pub terminate_on_success: bool,
     /// The design when none is drawn, N·m/rad (default 1.0 for every SVJ).
@@ -112,6 +118,7 @@ impl Default for KinematicReachConfig {
             distance_scale: 20.0,
             success_mm: 3.0,
             terminate_on_collision: true,
+            block_on_collision: false,
             terminate_on_success: false,
             stiffness: None,
         }
@@ -140,6 +147,8 @@ pub struct KinematicReach {
     solver: ThreeTendonSolver,
     collider: ChainCollider,
     solution: ThreeTendonSolution,
+    /// The state before the step, to undo a colliding one (`block_on_collision`).
+    previous: ThreeTendonSolution,
     reach: [f64; 3],
     displacement: [f64; 3],
     default_stiffness: Vec<f64>,
@@ -188,6 +197,7 @@ impl KinematicReach {
             solver,
             collider,
             solution: ThreeTendonSolution::empty(),
+            previous: ThreeTendonSolution::empty(),
             displacement: [0.0; 3],
             default_stiffness,
             config,
@@ -254,11 +264,18 @@ impl KinematicReach {
     ) -> std::result::Result<TaskStep, String> {
         let c = &self.config;
         let d = [0, 1, 2].map(|i| (self.displacement[i] + action[i] * c.max_step_mm * MM).clamp(0.0, self.reach[i]));
+        if c.block_on_collision {
+            self.previous.clone_from(&self.solution);
+        }
         self.solver.solve_into(stiffness, d, true, Method::Auto, &mut self.solution).map_err(|e| e.to_string())?;
-        self.displacement = self.solution.achieved;
         self.collider.update(self.solution.shapes()).map_err(|e| e.to_string())?;
         let hit = self.collider.first_collision(c.base_plane, c.self_collision);
         let collision = hit.is_some();
+        if collision && c.block_on_collision {
+            std::mem::swap(&mut self.solution, &mut self.previous);
+            self.collider.update(self.solution.shapes()).map_err(|e| e.to_string())?;
+        }
+        self.displacement = self.solution.achieved;
         let dist_mm = self.distance_m(goal) / MM;
         let success = !collision && dist_mm < c.success_mm;
         let mut terms = [0.0; MAX_TERMS];
@@ -267,7 +284,8 @@ impl KinematicReach {
         terms[2] = c.distance_scale / (0.2 + dist_mm);
         Ok(TaskStep {
             terms,
-            terminated: (collision && c.terminate_on_collision) || (success && c.terminate_on_success),
+            terminated: (collision && c.terminate_on_collision && !c.block_on_collision)
+                || (success && c.terminate_on_success),
             success,
             collision,
             distance_mm: dist_mm,

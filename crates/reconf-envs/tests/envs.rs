@@ -56,6 +56,48 @@ fn kinematic_reward_is_eq_4_13_and_a_collision_ends_the_episode() {
 }
 
 #[test]
+fn a_blocked_collision_undoes_the_step_and_the_episode_goes_on() {
+    let pull = [1.0, 1.0, 1.0];
+    let mut ends = kinematic(KinematicReachConfig::default());
+    let blocked = KinematicReachConfig { block_on_collision: true, ..Default::default() };
+    let mut blocks = kinematic(blocked);
+    let (mut o1, mut o2) = (vec![0.0; ends.observation_len()], vec![0.0; blocks.observation_len()]);
+    ends.reset(Some(1), None, None, &mut o1).unwrap();
+    blocks.reset(Some(1), None, None, &mut o2).unwrap();
+    // The same steps as the terminating env up to its collision (all three tendons in: a
+    // plate corner reaches the wall at x = -25 mm).
+    let mut k = 0;
+    loop {
+        let before = o2.clone();
+        let r1 = ends.step(&pull, &mut o1).unwrap();
+        let r2 = blocks.step(&pull, &mut o2).unwrap();
+        k += 1;
+        assert!(k < 150, "no collision");
+        if !r1.collision {
+            assert_eq!(o1, o2, "step {k}");
+            assert!(!r2.collision && !r2.terminated);
+            continue;
+        }
+        assert!(r1.terminated);
+        assert!(r2.collision && !r2.terminated && !r2.truncated && !r2.success, "{r2:?}");
+        assert_eq!(r2.terms[0], -10.0);
+        assert!(r2.contact.is_some());
+        // Undone: the observation is the state before the step, and the reward's distance is
+        // measured there.
+        assert_eq!(o2, before, "step {k}");
+        let d: f64 = (0..3).map(|i| (before[33 + i] - before[36 + i]).powi(2)).sum::<f64>().sqrt();
+        assert!((r2.distance_mm - d).abs() < 1e-6 && (r2.terms[2] - 20.0 / (0.2 + d)).abs() < 1e-9, "{r2:?}");
+        break;
+    }
+    // Pressing on stays put; releasing moves again, collision-free.
+    let at = o2.clone();
+    let r = blocks.step(&pull, &mut o2).unwrap();
+    assert!(r.collision && !r.terminated && o2 == at, "{r:?}");
+    let r = blocks.step(&[-1.0, -1.0, -1.0], &mut o2).unwrap();
+    assert!(!r.collision && !r.terminated && o2[0] < at[0] - 4.9, "{r:?}");
+}
+
+#[test]
 fn kinematic_step_limit_truncates() {
     let mut env = kinematic(KinematicReachConfig { obstacle_1: false, max_steps: 5, ..Default::default() });
     let mut obs = vec![0.0; env.observation_len()];

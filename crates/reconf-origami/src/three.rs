@@ -16,7 +16,7 @@ use crate::newton::{NewtonWork, Problem, Reject, TubeRest};
 use crate::sqp::{ChainSqp, Convergence, SolvePath, SolverSettings, TendonModel};
 
 /// A solved three-tendon configuration.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, PartialEq, Serialize)]
 pub struct ThreeTendonSolution {
     /// `B`: 3N diagonal lengths, module by module, m.
     pub diagonals: Vec<f64>,
@@ -95,6 +95,31 @@ impl Blocked {
             Blocked::PlateContact => "plate_contact",
             Blocked::BranchEnd => "branch_end",
         }
+    }
+}
+
+/// By hand so that `clone_from` reuses the vectors: an environment that keeps the previous
+/// state to undo a step copies it on every step.
+impl Clone for ThreeTendonSolution {
+    fn clone(&self) -> Self {
+        let mut out = Self::empty();
+        out.clone_from(self);
+        out
+    }
+
+    fn clone_from(&mut self, o: &Self) {
+        self.diagonals.clone_from(&o.diagonals);
+        self.modules.clone_from(&o.modules);
+        self.end_effector = o.end_effector;
+        self.energy = o.energy;
+        self.tensions = o.tensions;
+        self.slack = o.slack;
+        self.achieved = o.achieved;
+        self.blocked = o.blocked;
+        self.snap = o.snap;
+        self.convergence = o.convergence;
+        self.method = o.method;
+        self.shapes.clone_from(&o.shapes);
     }
 }
 

@@ -154,7 +154,9 @@ class OrigamiReachKinematicEnv(_ReachEnv):
     (the thesis prints none of them). Terms in ``info``: ``reward_collision``,
     ``reward_success``, ``reward_distance``. A collision (any plate or link against an
     obstacle, below the base plane, or against a module two or more places away) ends the
-    episode; the step limit is 150. ``info["is_success"]``: within 3 mm and collision-free.
+    episode; with ``block_on_collision=True`` the colliding step is undone instead (the arm
+    stays where it was, the penalty is paid, the episode goes on). The step limit is 150.
+    ``info["is_success"]``: within 3 mm and collision-free.
     """
 
     _task = "kinematic"
