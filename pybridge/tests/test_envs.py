@@ -93,6 +93,23 @@ def test_goal_ball_and_terminated_apart_from_truncated():
     assert trunc and not term
 
 
+def test_a_blocked_collision_keeps_the_arm_where_it_was():
+    env = gym.make(KINEMATIC_ID, block_on_collision=True).unwrapped
+    obs, _ = env.reset(seed=0)
+    hits = 0
+    for _ in range(150):
+        before = obs
+        obs, r, term, trunc, info = env.step(np.ones(3))
+        assert not term
+        if info["collision"]:
+            hits += 1
+            assert np.array_equal(obs, before) and info["reward_collision"] == -10.0
+            assert not info["is_success"]
+        if trunc:
+            break
+    assert trunc and hits > 0
+
+
 def test_vector_env_agrees_with_single_envs_step_for_step():
     n, seed = 3, 11
     kw = {"goal_radius_mm": 6.0, "max_steps": 15}
