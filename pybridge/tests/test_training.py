@@ -145,6 +145,55 @@ def test_a_run_resumes_where_it_stopped(tmp_path):
         main(["reconf/OrigamiReachKinematic-v0", "--resume", str(tmp_path / "nothing"), "--out", str(tmp_path / "y")])
 
 
+def test_a_run_starts_from_another_for_a_curriculum(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+
+    from reconf.train import main, train
+
+    first, second = tmp_path / "one_wall", tmp_path / "two_walls"
+    common = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1",
+              "--eval-every", "0"]
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "1024", "--design", "coopt", "--env", "max_steps=30",
+                 "--out", str(first), *common]) == 0
+    # Zero steps of the second stage: what it saves is what it started from.
+    train("reconf/OrigamiReachKinematic-v0", 0, 1, "coopt", second, num_envs=4, n_steps=64, batch_size=128,
+          env_kwargs={"max_steps": 30, "obstacle_2": True}, eval_every=0, eval_episodes=1, progress=False,
+          init_from=first)
+    settings = json.loads((second / "settings.json").read_text())
+    assert settings["initialised_from"] == {"run": str(first), "from": "model.zip", "design": "design.json"}
+    assert settings["env_kwargs"] == {"max_steps": 30, "obstacle_2": True} and "resumed_from" not in settings
+    a, b = (PPO.load(str(r / "model.zip"), device="cpu").policy.state_dict() for r in (first, second))
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert json.loads((second / "design.json").read_text()) == json.loads((first / "design.json").read_text())
+    # A new run of it: fresh schedules (the first update near the initial learning rate) and curves.
+    third = tmp_path / "three"
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "1024", "--init-from", str(first), "--design", "coopt",
+                 "--env", "max_steps=30", "--env", "obstacle_2=true", "--out", str(third), *common]) == 0
+    rows = (third / "progress.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    lrs = [float(v) for v in (dict(zip(header, r.split(",")))["train/learning_rate"] for r in rows[1:]) if v]
+    assert lrs[0] > 2.5e-4 * 0.5
+    assert json.loads((third / "result.json").read_text())["train_steps"] >= 1024
+    # Another kind of design starts its own distribution; another arm or env id is refused.
+    fixed = tmp_path / "fixed"
+    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "256", "--design", "fixed:1.0", "--env", "max_steps=30",
+                 "--out", str(fixed), *common]) == 0
+    train("reconf/OrigamiReachKinematic-v0", 0, 3, "coopt", tmp_path / "from_fixed", num_envs=4, n_steps=64,
+          batch_size=128, env_kwargs={"max_steps": 30}, eval_every=0, eval_episodes=1, progress=False, init_from=fixed)
+    d = json.loads((tmp_path / "from_fixed" / "design.json").read_text())
+    assert not all(m == 1.0 for m in d["mean"])
+    with pytest.raises(SystemExit, match="observations do not fit"):
+        main(["reconf/OrigamiReachKinematic-v0", "--init-from", str(first), "--env", "modules=3", "--out",
+              str(tmp_path / "x"), *common])
+    with pytest.raises(SystemExit, match="trained reconf/OrigamiReachKinematic-v0, not reconf/OrigamiReachPhysics-v0"):
+        main(["reconf/OrigamiReachPhysics-v0", "--init-from", str(first), "--out", str(tmp_path / "y"), *common])
+    with pytest.raises(SystemExit, match="give one of them"):
+        main(["reconf/OrigamiReachKinematic-v0", "--init-from", str(first), "--resume", str(first), "--out",
+              str(tmp_path / "z"), *common])
+
+
 def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
     pytest.importorskip("stable_baselines3")
     from reconf.train import main

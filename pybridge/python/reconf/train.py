@@ -13,7 +13,8 @@ statistics), ``design.json`` (the learned design distribution: mean and std in N
 TensorBoard logs, ``curve.csv`` (training-episode success per rollout), ``eval_curve.csv``
 (the periodic evaluation), ``result.json`` (the final one) and ``checkpoints/`` (policy,
 observation statistics and design distribution every ``--checkpoint-every`` steps:
-``--resume`` goes on from them when a run was killed).
+``--resume`` goes on from them when a run was killed). ``--init-from RUN`` starts a new run
+from another's policy, statistics and design (a curriculum).
 """
 
 from __future__ import annotations
@@ -81,17 +82,17 @@ def read_curve(path: str | os.PathLike[str], fields: list[str], until_steps: int
 
 
 class ResumePoint:
-    """Where ``--resume`` goes on from: the end of a run (its ``model.zip``) or, for a run that
-    was killed part-way, a checkpoint (the newest one in ``RUN/checkpoints`` that has its
-    observation statistics, or the ``ppo_N_steps.zip`` named)."""
+    """Where ``--resume`` goes on from (or ``--init-from`` starts from): the end of a run (its
+    ``model.zip``) or, for a run that was killed part-way, a checkpoint (the newest one in
+    ``RUN/checkpoints`` that has its observation statistics, or the ``ppo_N_steps.zip`` named)."""
 
-    def __init__(self, arg: str | os.PathLike[str]) -> None:
+    def __init__(self, arg: str | os.PathLike[str], flag: str = "--resume") -> None:
         p = Path(arg)
         self.checkpoint_steps: int | None = None
         if p.is_file() and p.suffix == ".zip" and p.parent.name == "checkpoints":
             self.run, self.checkpoint_steps = p.parent.parent, self._steps_of(p)
             if self.checkpoint_steps is None:
-                raise SystemExit(f"--resume {p}: not a checkpoint (expected checkpoints/ppo_N_steps.zip)")
+                raise SystemExit(f"{flag} {p}: not a checkpoint (expected checkpoints/ppo_N_steps.zip)")
         elif p.is_dir() and (p / "model.zip").exists():
             self.run = p
         elif p.is_dir():
@@ -99,12 +100,12 @@ class ResumePoint:
             done = [s for s in (self._steps_of(c) for c in (p / "checkpoints").glob("ppo_*_steps.zip")) if s is not None
                     and self._vecnormalize(s).exists()]
             if not done:
-                raise SystemExit(f"--resume {p}: not a reconf-train output folder (missing model.zip and no checkpoints)")
+                raise SystemExit(f"{flag} {p}: not a reconf-train output folder (missing model.zip and no checkpoints)")
             self.checkpoint_steps = max(done)
         else:
-            raise SystemExit(f"--resume {p}: not a reconf-train output folder or checkpoint")
+            raise SystemExit(f"{flag} {p}: not a reconf-train output folder or checkpoint")
         if not (self.run / "settings.json").exists():
-            raise SystemExit(f"--resume {p}: not a reconf-train output folder (missing settings.json)")
+            raise SystemExit(f"{flag} {p}: not a reconf-train output folder (missing settings.json)")
         self.settings = json.loads((self.run / "settings.json").read_text())
         c = self.checkpoint_steps
         self.model = self.run / "model.zip" if c is None else self.run / "checkpoints" / f"ppo_{c}_steps.zip"
@@ -117,7 +118,7 @@ class ResumePoint:
         if self.settings["design"].startswith("coopt") and not self.design.exists():
             missing.append(str(self.design.relative_to(self.run)))
         if missing:
-            raise SystemExit(f"--resume {p}: not a reconf-train output folder (missing {', '.join(missing)})")
+            raise SystemExit(f"{flag} {p}: not a reconf-train output folder (missing {', '.join(missing)})")
 
     def _vecnormalize(self, steps: int) -> Path:
         return self.run / "checkpoints" / f"ppo_vecnormalize_{steps}_steps.pkl"
@@ -190,6 +191,7 @@ def train(
     torch_threads: int = 1,
     report: Any = None,
     resume: str | os.PathLike[str] | None = None,
+    init_from: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Trains and saves into ``out``; returns the final evaluation and timings.
 
@@ -200,7 +202,13 @@ def train(
     environment, design setting and PPO settings are used (``env_id`` must match; the
     arguments for those are ignored), and the learning-rate and entropy schedules continue as
     those of one run of the steps done plus ``steps``: linear in the overall progress, so a
-    2 M run resumed for 2 M more ends its schedules as a 4 M run does."""
+    2 M run resumed for 2 M more ends its schedules as a 4 M run does.
+
+    ``init_from``: a run (or checkpoint) whose policy, observation statistics and, for the
+    same kind of design (``coopt`` from ``coopt``, ``coopt-goal`` from ``coopt-goal``), design
+    distribution this new run starts from, with its own environment keywords, design and
+    fresh schedules and curves: the next stage of a curriculum (one obstacle, then two). The
+    environment must have the same observations (same id and number of modules)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
@@ -214,6 +222,11 @@ def train(
     torch.set_num_threads(torch_threads)
     out = Path(out)
     point = None if resume is None else ResumePoint(resume)
+    start = None if init_from is None else ResumePoint(init_from, "--init-from")
+    if point is not None and start is not None:
+        raise SystemExit("--resume goes on with a run, --init-from starts a new one from it: give one of them")
+    if start is not None and start.settings["env_id"] != env_id:
+        raise SystemExit(f"--init-from {init_from}: that run trained {start.settings['env_id']}, not {env_id}")
     if point is not None:
         saved = point.settings
         if saved["env_id"] != env_id:
@@ -230,10 +243,15 @@ def train(
     if kind == "fixed":
         venv.set_design(fixed, np.zeros(n))
     venv.seed(seed)
-    if point is None:
+    source = point or start
+    if source is None:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
     else:
-        venv = VecNormalize.load(str(point.vecnormalize), venv)
+        try:
+            venv = VecNormalize.load(str(source.vecnormalize), venv)
+        except (ValueError, AssertionError) as e:  # SB3's shape check: the observation spaces differ
+            raise SystemExit(f"{'--resume' if point else '--init-from'} {source.run}: its observations do not fit "
+                             f"this environment (same id and number of modules needed): {e}") from e
         venv.training, venv.norm_reward = True, True
     settings = {
         "env_id": env_id,
@@ -246,7 +264,7 @@ def train(
                 "n_epochs": n_epochs, "gamma": gamma, "net_arch": [64, 64], "activation": "ReLU"},
     }
     schedule = lambda p: lr * p  # noqa: E731  (linear to 0 in the overall progress)
-    if point is None:
+    if source is None:
         model = PPO(
             "MlpPolicy",
             venv,
@@ -261,24 +279,28 @@ def train(
             verbose=0,
             device="cpu",
         )
-        done = 0
     else:
-        model = PPO.load(point.model, env=venv, device="cpu",
+        model = PPO.load(source.model, env=venv, device="cpu",
                          custom_objects={"learning_rate": schedule, "lr_schedule": schedule})
         model.set_random_seed(seed)
+    done = 0
+    if start is not None:
+        settings["initialised_from"] = start.describe()
+    elif point is not None:
         done = int(model.num_timesteps)
-        source = point.describe()
-        settings.update({"steps": done + steps, "resumed_from": {**source, "steps": done}})
+        where = point.describe()
+        settings.update({"steps": done + steps, "resumed_from": {**where, "steps": done}})
         if point.checkpoint_steps is not None:
-            print(f"resuming {point.run} from its checkpoint at {done} steps ({source['from']}, design from "
-                  f"{source['design']})", file=sys.stderr)
+            print(f"resuming {point.run} from its checkpoint at {done} steps ({where['from']}, design from "
+                  f"{where['design']})", file=sys.stderr)
     (out / "settings.json").write_text(json.dumps(settings, indent=1))
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     dist = None
     callbacks: list[Any] = [LinearEntropy(ent_start, ent_end)]
     if kind.startswith("coopt"):
-        dist = (DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal")) if point is None
-                else DesignDistribution.from_json(json.loads(point.design.read_text())))
+        inherit = point or (start if start is not None and start.settings["design"] == kind else None)
+        dist = (DesignDistribution.initial(n, seed=seed, goal_conditioned=(kind == "coopt-goal")) if inherit is None
+                else DesignDistribution.from_json(json.loads(inherit.design.read_text())))
         callbacks.append(CoOptimisation(dist, save_path=str(out / "design.json")))
     class _Checkpoint(CheckpointCallback):
         """SB3's checkpoints (policy and observation statistics, so that each can be evaluated)
@@ -599,6 +621,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", default=None, metavar="RUN",
                    help="go on from this output folder for --steps more steps (its env keywords, design and PPO settings): "
                         "from its end, or from its newest checkpoint if it was killed, or from the checkpoints/ppo_N_steps.zip named")
+    p.add_argument("--init-from", default=None, metavar="RUN",
+                   help="start this new run (its own --env, --design, schedules) from that run's policy, observation "
+                        "statistics and design distribution: a curriculum, e.g. one obstacle, then two")
     a = p.parse_args(argv)
     if a.resume is not None and (a.env or a.design is not None):
         p.error("--resume takes the environment keywords and the design from the run it resumes: drop --env/--design")
@@ -607,7 +632,7 @@ def main(argv: list[str] | None = None) -> int:
     r = train(a.env_id, a.steps, a.seed, a.design, a.out, num_envs=a.num_envs, env_kwargs=parse_env_kwargs(a.env),
               ent_start=a.ent_start, ent_end=a.ent_end, lr=a.lr, n_steps=a.n_steps, batch_size=a.batch_size,
               eval_episodes=a.eval_episodes, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, progress=not a.no_progress,
-              resume=a.resume)
+              resume=a.resume, init_from=a.init_from)
     print(f"trained {r['train_steps']} steps in {r['train_wall_s']:.0f} s; evaluation: success {r['success_rate']:.0%}, "
           f"final error {r['final_error_mm_mean']:.2f} mm (mean); design mean {np.round(r['design_mean'], 2).tolist()} N·m/rad")
     print(f"saved: {a.out}/model.zip, vecnormalize.pkl, design.json, progress.csv, result.json")
