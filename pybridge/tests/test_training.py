@@ -105,15 +105,24 @@ def test_curve_rows_are_on_disk_as_they_come(tmp_path):
     curve.close()
 
 
+# A training of a few rollouts (the tests check the bookkeeping, not the learning).
+SMALL_RUN = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1"]
+
+
+def small_coopt_run(out, steps: int, common: list[str]) -> int:
+    from reconf.train import main
+
+    return main(["reconf/OrigamiReachKinematic-v0", "--steps", str(steps), "--design", "coopt", "--env", "max_steps=30",
+                 "--out", str(out), *common])
+
+
 def test_a_run_resumes_where_it_stopped(tmp_path):
     pytest.importorskip("stable_baselines3")
     from reconf.train import main
 
     first, second = tmp_path / "first", tmp_path / "second"
-    common = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1",
-              "--eval-every", "1000"]
-    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--design", "coopt", "--env", "max_steps=30",
-                 "--out", str(first), *common]) == 0
+    common = [*SMALL_RUN, "--eval-every", "1000"]
+    assert small_coopt_run(first, 2048, common) == 0
     done = json.loads((first / "result.json").read_text())["train_steps"]
     assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--resume", str(first), "--out", str(second),
                  *common]) == 0
@@ -153,10 +162,8 @@ def test_a_run_starts_from_another_for_a_curriculum(tmp_path):
     from reconf.train import main, train
 
     first, second = tmp_path / "one_wall", tmp_path / "two_walls"
-    common = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1",
-              "--eval-every", "0"]
-    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "1024", "--design", "coopt", "--env", "max_steps=30",
-                 "--out", str(first), *common]) == 0
+    common = [*SMALL_RUN, "--eval-every", "0"]
+    assert small_coopt_run(first, 1024, common) == 0
     # Zero steps of the second stage: what it saves is what it started from.
     train("reconf/OrigamiReachKinematic-v0", 0, 1, "coopt", second, num_envs=4, n_steps=64, batch_size=128,
           env_kwargs={"max_steps": 30, "obstacle_2": True}, eval_every=0, eval_episodes=1, progress=False,
@@ -199,10 +206,8 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
     from reconf.train import main
 
     run, more = tmp_path / "run", tmp_path / "more"
-    common = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-progress", "--eval-episodes", "1",
-              "--eval-every", "512", "--checkpoint-every", "1024"]
-    assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--design", "coopt", "--env", "max_steps=30",
-                 "--out", str(run), *common]) == 0
+    common = [*SMALL_RUN, "--eval-every", "512", "--checkpoint-every", "1024"]
+    assert small_coopt_run(run, 2048, common) == 0
     ck = run / "checkpoints"
     assert {p.name for p in ck.iterdir()} >= {"ppo_1024_steps.zip", "ppo_vecnormalize_1024_steps.pkl",
                                                "ppo_design_1024_steps.json"}
