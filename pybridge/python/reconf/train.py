@@ -88,6 +88,7 @@ class ResumePoint:
 
     def __init__(self, arg: str | os.PathLike[str], flag: str = "--resume") -> None:
         p = Path(arg)
+        self.flag = flag
         self.checkpoint_steps: int | None = None
         if p.is_file() and p.suffix == ".zip" and p.parent.name == "checkpoints":
             self.run, self.checkpoint_steps = p.parent.parent, self._steps_of(p)
@@ -225,12 +226,11 @@ def train(
     start = None if init_from is None else ResumePoint(init_from, "--init-from")
     if point is not None and start is not None:
         raise SystemExit("--resume goes on with a run, --init-from starts a new one from it: give one of them")
-    if start is not None and start.settings["env_id"] != env_id:
-        raise SystemExit(f"--init-from {init_from}: that run trained {start.settings['env_id']}, not {env_id}")
+    source = point or start
+    if source is not None and source.settings["env_id"] != env_id:
+        raise SystemExit(f"{source.flag} {resume or init_from}: that run trained {source.settings['env_id']}, not {env_id}")
     if point is not None:
         saved = point.settings
-        if saved["env_id"] != env_id:
-            raise SystemExit(f"--resume {resume}: that run trained {saved['env_id']}, not {env_id}")
         env_kwargs, design, num_envs = saved["env_kwargs"], saved["design"], saved["num_envs"]
         ppo = saved["ppo"]
         lr, (ent_start, ent_end) = ppo["lr"][0], ppo["ent_coef"]
@@ -243,14 +243,13 @@ def train(
     if kind == "fixed":
         venv.set_design(fixed, np.zeros(n))
     venv.seed(seed)
-    source = point or start
     if source is None:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
     else:
         try:
             venv = VecNormalize.load(str(source.vecnormalize), venv)
         except (ValueError, AssertionError) as e:  # SB3's shape check: the observation spaces differ
-            raise SystemExit(f"{'--resume' if point else '--init-from'} {source.run}: its observations do not fit "
+            raise SystemExit(f"{source.flag} {source.run}: its observations do not fit "
                              f"this environment (same id and number of modules needed): {e}") from e
         venv.training, venv.norm_reward = True, True
     settings = {
