@@ -201,8 +201,9 @@ impl ModuleGeometry {
         x
     }
 
-    /// [`Self::try_shape`] and [`Self::joint_jacobians`] in one pass (the circles and the
-    /// final sines and cosines are shared): `None` where either fails.
+    /// [`Self::try_shape`] and the joints' derivatives with respect to the diagonals in one
+    /// pass (the circles and the final sines and cosines are shared; see `jacobians_on`):
+    /// `None` where either fails.
     pub(crate) fn try_shape_jacobians(
         &self,
         diagonals: &[f64; 3],
@@ -285,24 +286,11 @@ impl ModuleGeometry {
         Ok((ModuleShape { diagonals: *diagonals, theta, pose, top_joints }, circles, sc))
     }
 
-    /// Derivatives of the top joints of `shape` with respect to the diagonal lengths:
-    /// `out[j]` has the columns `d Q_j / d b_i`, by the implicit function theorem on the
-    /// closure equations of Eq. 2.7 (exact at a converged shape), and `d theta_j / d b_i`.
-    /// `None` where the facet angles are singular (the Jacobian of Eq. 2.7 cannot be
-    /// inverted).
-    pub(crate) fn joint_jacobians(&self, shape: &ModuleShape) -> Option<([Matrix3<f64>; 3], Matrix3<f64>)> {
-        let mut circles = [None; 3];
-        for (j, c) in circles.iter_mut().enumerate() {
-            *c = self.circle(j, shape.diagonals[self.diagonal_of_top(j)]);
-        }
-        let [Some(c0), Some(c1), Some(c2)] = circles else {
-            return None;
-        };
-        self.jacobians_on(shape, &[c0, c1, c2], &shape.theta.map(f64::sin_cos))
-    }
-
-    /// [`Self::joint_jacobians`] from the shape's circles and the sines and cosines of its
-    /// facet angles.
+    /// Derivatives of the top joints of `shape` with respect to the diagonal lengths, from the
+    /// shape's circles and the sines and cosines of its facet angles: `out[j]` has the columns
+    /// `d Q_j / d b_i`, by the implicit function theorem on the closure equations of Eq. 2.7
+    /// (exact at a converged shape), and `d theta_j / d b_i`. `None` where the facet angles
+    /// are singular (the Jacobian of Eq. 2.7 cannot be inverted).
     fn jacobians_on(
         &self,
         shape: &ModuleShape,

@@ -119,13 +119,19 @@
 //! test oracle for the SQP.
 //!
 //! With tube stiffness the three-tendon solve first takes a fast path ([`Method::Newton`], the
-//! default through [`Method::Auto`]): from the separable solution, an active-set Newton
-//! method on the reduced KKT system (exact analytic gradients of Eq. 2.10 through the
-//! kinematics, block-diagonal Hessian, the tendon rows eliminated by a 3x3 Schur
-//! complement), allocation-free. Its result is returned only when it passes the same KKT
-//! test as the SQP (stationarity and bound-multiplier signs below
-//! [`SolverSettings::kkt_tolerance`], taut tendons met with equality and non-negative
-//! tensions, moving diagonals inside their bounds, plates clear); otherwise clarabel's SQP
+//! default through [`Method::Auto`]): an active-set Newton method on the KKT system (exact
+//! analytic gradients of Eq. 2.10 through the kinematics, block-diagonal Hessian, the tendon
+//! rows eliminated by a 3x3 Schur complement), allocation-free. Its working set holds the
+//! diagonals at their bounds and, per module, the plate contacts (the six vertex-to-plate
+//! clearances with analytic gradients; their curvature enters the Lagrangian's Hessian);
+//! constraints enter by a ratio test and leave only at a converged point of the working
+//! set, and the reduced Hessian's inertia is checked (Haynsworth) and corrected, so that
+//! Newton's method heads for a minimum, not a saddle. A warm solve starts at the warm start
+//! itself (its contacts active), which keeps it on the warm start's branch. Its result is
+//! returned only when it passes the same KKT test as the SQP (stationarity, bound and
+//! contact multipliers' signs below [`SolverSettings::kkt_tolerance`], taut tendons met
+//! with equality and non-negative tensions, plates clear, the reduced Hessian positive
+//! definite) and the continuity test against the warm start; otherwise clarabel's SQP
 //! solves the problem. [`Convergence::path`] says which path produced a solution.
 //!
 //! Every displacement within reach gets an answer. A three-tendon solve whose direct path
@@ -137,8 +143,10 @@
 //! its central differences (a Gauss-Newton model converged only linearly with stiff tubes),
 //! adds the contacts' curvature to the Lagrangian's Hessian, and accepts a residual that
 //! stalls below [`SolverSettings::acceptable_kkt_tolerance`]. [`ThreeTendonSolver::verify`]
-//! checks any solution independently by finite differences (the property tests run it on
-//! every result).
+//! ([`verify`] module) checks any solution independently by finite differences: first
+//! order (stationarity, multiplier signs, contact forces as a non-negative combination of
+//! the contact normals) and second order (the Lagrangian's curvature over the directions
+//! the active constraints leave free); the property tests run it on every result.
 //!
 //! [`ThreeTendonSolver::sensitivity`] differentiates an equilibrium with respect to the
 //! stiffnesses and the tendon displacements through its active set (implicit function
@@ -178,6 +186,7 @@ pub mod reach_design;
 pub mod sensitivity;
 mod sqp;
 pub mod three;
+pub mod verify;
 
 pub use central::{CentralSolution, CentralTendonSolver, FinalShapeTable, Motion, SvjStates, SweepEnd, Trajectory};
 pub use chain::ModuleResult;
@@ -190,4 +199,5 @@ pub use pose::Pose;
 pub use reach_design::{DesignOptions, Objective, ReachDesignResult};
 pub use sensitivity::Sensitivity;
 pub use sqp::{Convergence, SolvePath, SolverSettings};
-pub use three::{Blocked, FastPathMiss, KktCheck, Method, ThreeTendonSolution, ThreeTendonSolver};
+pub use three::{Blocked, FastPathMiss, Method, ThreeTendonSolution, ThreeTendonSolver};
+pub use verify::KktCheck;

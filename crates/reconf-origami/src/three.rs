@@ -48,32 +48,6 @@ pub struct ThreeTendonSolution {
     pub(crate) shapes: Vec<ModuleShape>,
 }
 
-/// Result of [`ThreeTendonSolver::verify`]: residuals relative to the force scale
-/// (`max(4 k / b_ini, tensions)`) and the rest lengths.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct KktCheck {
-    /// Largest violation of stationarity (a moving diagonal's marginal energy against its
-    /// tendon's tension; a straight or folded one's bound multiplier of the wrong sign).
-    pub stationarity: f64,
-    /// Largest violation of a tendon row, a bound or a plate clearance.
-    pub feasibility: f64,
-    /// A taut tendon off its row, or a negative tension.
-    pub complementarity: f64,
-    /// Modules in plate contact (not part of the stationarity test).
-    pub contact_modules: usize,
-    /// Where the largest stationarity violation is: (module, diagonal), 0-based.
-    pub worst: Option<(usize, usize)>,
-}
-
-impl KktCheck {
-    fn note(&mut self, violation: f64, module: usize, diagonal: usize) {
-        if violation > self.stationarity {
-            self.stationarity = violation;
-            self.worst = Some((module, diagonal));
-        }
-    }
-}
-
 /// Why a tendon stopped short of its commanded displacement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -187,9 +161,6 @@ pub enum FastPathMiss {
     PlateClearance,
     /// The answer missed a tendon row.
     TendonRow,
-    /// Not tried: the warm start has a module's plates in contact, which the fast path does
-    /// not model.
-    WarmContact,
 }
 
 impl FastPathMiss {
@@ -203,7 +174,6 @@ impl FastPathMiss {
             FastPathMiss::NotConverged => "not_converged",
             FastPathMiss::PlateClearance => "plate_clearance",
             FastPathMiss::TendonRow => "tendon_row",
-            FastPathMiss::WarmContact => "warm_contact",
         }
     }
 }
@@ -235,6 +205,11 @@ pub struct ThreeTendonSolver {
     from_d: [f64; 3],
     /// The first fast-path miss of the current solve.
     miss: Option<FastPathMiss>,
+    /// The last certified answer came from the separable start in at most one Newton
+    /// iteration: try that start first.
+    separable_near: bool,
+    /// A continuation step is being solved (see [`Self::solve_step`]).
+    stepping: bool,
     /// The last answer the continuation ended with a tendon blocked (see
     /// [`Self::still_blocked`]): its design, shapes and displacements.
     stall: Stall,
@@ -242,12 +217,10 @@ pub struct ThreeTendonSolver {
 
 /// A blocked answer kept so that a command that only pulls its blocked tendons further,
 /// from that same state, gets the same answer without searching again.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 struct Stall {
     stiff: Vec<[f64; 3]>,
-    shapes: Vec<ModuleShape>,
-    achieved: [f64; 3],
-    blocked: [Option<Blocked>; 3],
+    answer: ThreeTendonSolution,
 }
 
 /// Tension below which a tendon counts as slack (N).
@@ -279,6 +252,8 @@ fn is_jump(a: &[ModuleShape], b: &[ModuleShape], da: &[f64; 3], db: &[f64; 3]) -
 
 /// Smallest continuation step, as a fraction of the way to the command.
 const MIN_STEP: f64 = 1e-7;
+/// The continuation locates a stop or a snap to this much of the command, m.
+const STOP_RESOLUTION: f64 = 1e-7;
 
 impl ThreeTendonSolver {
     /// A solver for the chain `modules` (bottom to top, at least one).
@@ -307,15 +282,18 @@ impl ThreeTendonSolver {
         // region beyond the bounds is needed (a large cold-start pull stays feasible).
         let settings = SolverSettings { trust_radius: 1.0, ..SolverSettings::default() };
         let rest_shapes: Vec<ModuleShape> = modules.iter().map(|g| g.rest_shape()).collect();
+        let tubes: Vec<TubeRest> = modules.iter().map(TubeRest::new).collect();
         Ok(Self {
-            tubes: modules.iter().map(TubeRest::new).collect(),
+            newton: NewtonWork::new(n, &tubes),
+            tubes,
             guesses: rest_shapes.clone(),
-            newton: NewtonWork::new(n, &rest_shapes),
             prev_stiff: vec![[0.0; 3]; n],
             from_shapes: Vec::with_capacity(n),
             from_d: [0.0; 3],
             miss: None,
-            stall: Stall::default(),
+            separable_near: true,
+            stepping: false,
+            stall: Stall { stiff: Vec::new(), answer: ThreeTendonSolution::empty() },
             rest_shapes,
             modules,
             sqp_free,
@@ -341,9 +319,9 @@ impl ThreeTendonSolver {
     }
 
     /// Why the last [`Self::solve_into`] (or [`Self::solve`]) left the fast path: the first
-    /// miss of its direct solve or continuation ([`FastPathMiss::WarmContact`] where it was not
-    /// tried), `None` when every fast attempt was certified or the method asked for none (for
-    /// the diagnostics of the RL step's cost).
+    /// miss of its direct solve or continuation (of the fast path's last start), `None` when
+    /// every fast attempt was certified or the method asked for none (for the diagnostics of
+    /// the RL step's cost).
     pub fn fast_path_miss(&self) -> Option<FastPathMiss> {
         self.miss
     }
@@ -426,8 +404,22 @@ impl ThreeTendonSolver {
         self.check(stiffness, &displacements)?;
         self.miss = None;
         if warm && self.still_blocked(&displacements, out) {
-            out.blocked = self.stall.blocked;
-            out.snap = false;
+            // One fast attempt from the stop itself (a stop found along one path can let a
+            // solve from it through; measured: both stops of 80,000 deep-pull steps did),
+            // then the kept answer without a search.
+            let fast = matches!(method, Method::Auto | Method::Newton);
+            if fast
+                && self.solve_newton(&displacements, true, out).is_ok()
+                && !is_jump(&out.shapes, &self.stall.answer.shapes, &displacements, &self.stall.answer.achieved)
+            {
+                out.achieved = displacements;
+                out.blocked = [None; 3];
+                out.snap = false;
+                return Ok(());
+            }
+            // (Where the fast path fails it leaves `out` alone; through to another branch
+            // is not the way on from the stop.)
+            out.clone_from(&self.stall.answer);
             return Ok(());
         }
         let same_design = self.prev_stiff == self.stiff;
@@ -481,8 +473,8 @@ impl ThreeTendonSolver {
     /// stop: the state it stopped in, whatever came between) and `target` only pulls its
     /// blocked tendons further.
     fn still_blocked(&self, target: &[f64; 3], out: &ThreeTendonSolution) -> bool {
-        let st = &self.stall;
-        if st.stiff != self.stiff || out.achieved != st.achieved || out.shapes != st.shapes {
+        let st = &self.stall.answer;
+        if self.stall.stiff != self.stiff || out.achieved != st.achieved || out.shapes != st.shapes {
             return false;
         }
         let further = |i: usize| st.blocked[i].is_some() && target[i] > st.achieved[i];
@@ -513,34 +505,46 @@ impl ThreeTendonSolver {
         let mut have_good = false;
         for _round in 0..4 {
             let start = current;
+            let way = (0..3).map(|i| (goal[i] - start[i]).abs()).fold(0.0, f64::max);
+            // Where a stop or a snap is located to: 0.1 µm of command.
+            let resolution = (STOP_RESOLUTION / way.max(1e-300)).max(MIN_STEP);
             let mut t = 0.0;
             let mut step: f64 = 0.125;
+            // The nearest point beyond `t` whose solve failed (`false`) or jumped (`true`):
+            // the steps bisect between `t` and it (near a stop, a step that grew again after
+            // each short success failed its way down each time, and crept along).
+            let mut bad: Option<(f64, bool)> = None;
             while t < 1.0 {
-                let t_try = (t + step).min(1.0);
+                let t_try = match bad {
+                    Some((tb, _)) if tb - t > resolution => 0.5 * (t + tb),
+                    // Located: a jump there is a snap; a failure there is a stop.
+                    Some((tb, true)) => tb,
+                    Some((_, false)) => break,
+                    None => (t + step).min(1.0),
+                };
                 let d_try = [0, 1, 2].map(|i| start[i] + t_try * (goal[i] - start[i]));
                 trial.shapes.clone_from(&good.shapes);
-                match self.solve_direct(&d_try, true, method, &mut trial) {
+                match self.solve_step(&d_try, method, &mut trial) {
                     Ok(()) => {
-                        // A jump of the shape over a short step: a snap if it stays at the
-                        // smallest step, else take a shorter step.
                         if is_jump(&trial.shapes, &good.shapes, &d_try, &current) {
-                            if step > MIN_STEP {
-                                step *= 0.25;
+                            if t_try - t > resolution {
+                                bad = Some((t_try, true));
                                 continue;
                             }
+                            // A jump that stays over the shortest step.
                             snap = true;
                         }
                         std::mem::swap(&mut good, &mut trial);
                         have_good = true;
                         current = d_try;
                         t = t_try;
-                        step = (step * 2.0).min(0.25);
+                        bad = bad.filter(|(tb, _)| *tb > t);
+                        if bad.is_none() {
+                            step = (step * 2.0).min(0.25);
+                        }
                     }
                     Err(OrigamiError::NotConverged { .. } | OrigamiError::NoPose { .. }) => {
-                        step *= 0.5;
-                        if step < MIN_STEP {
-                            break;
-                        }
+                        bad = Some((t_try, false));
                     }
                     Err(e) => return Err(e),
                 }
@@ -554,6 +558,18 @@ impl ThreeTendonSolver {
                 let start_shapes = good.shapes.clone();
                 self.finish_from_shapes(&start_shapes, &current, &mut good);
                 have_good = true;
+            } else {
+                // The steps towards the goal failed there, but a solve of the whole rest of
+                // the way from this point may not (measured: of two stops in 80,000 steps of
+                // deep pulls, both went on from the stop in one solve).
+                trial.shapes.clone_from(&good.shapes);
+                if self.solve_step(&goal, method, &mut trial).is_ok()
+                    && !is_jump(&trial.shapes, &good.shapes, &goal, &current)
+                {
+                    std::mem::swap(&mut good, &mut trial);
+                    current = goal;
+                    break;
+                }
             }
             let mut any_free = false;
             for i in 0..3 {
@@ -563,7 +579,7 @@ impl ThreeTendonSolver {
                 let mut probe = current;
                 probe[i] += (1e-4 * reach[i]).min(goal[i] - current[i]);
                 trial.shapes.clone_from(&good.shapes);
-                if self.solve_direct(&probe, true, method, &mut trial).is_ok() {
+                if self.solve_step(&probe, method, &mut trial).is_ok() {
                     any_free = true;
                 } else {
                     blocked[i] = Some(self.block_reason(&good, i));
@@ -601,9 +617,7 @@ impl ThreeTendonSolver {
         out.snap = snap;
         if blocked.iter().any(Option::is_some) {
             self.stall.stiff.clone_from(&self.stiff);
-            self.stall.shapes.clone_from(&out.shapes);
-            self.stall.achieved = out.achieved;
-            self.stall.blocked = blocked;
+            self.stall.answer.clone_from(out);
         }
         Ok(())
     }
@@ -635,6 +649,16 @@ impl ThreeTendonSolver {
             .zip(&self.modules)
             .any(|(s, g)| g.plate_clearances(s).iter().any(|c| *c < CONTACT_DISTANCE));
         if contact { Blocked::PlateContact } else { Blocked::BranchEnd }
+    }
+
+    /// A continuation step: [`Self::solve_direct`] from the last point, a short step away,
+    /// where the SQP does not also try the tube-free start (failed steps are what a search
+    /// for a stop is made of: each second try cost about 18 ms near one).
+    fn solve_step(&mut self, displacements: &[f64; 3], method: Method, out: &mut ThreeTendonSolution) -> Result<()> {
+        self.stepping = true;
+        let r = self.solve_direct(displacements, true, method, out);
+        self.stepping = false;
+        r
     }
 
     /// One solve without continuation: the separable path, the fast path, the SQP.
@@ -682,20 +706,13 @@ impl ThreeTendonSolver {
                 return Ok(());
             }
         }
-        let fast = matches!(method, Method::Newton) || (method == Method::Auto && !separable);
+        // Without tubes the fast path is what answers where the separable shape puts a plate
+        // through its partner.
+        let fast = matches!(method, Method::Newton | Method::Auto);
         let warm_ok = warm && out.shapes.len() == n;
-        // The fast path has no contact rows: from a warm start with plates in contact it
-        // certified none of 470 such solves in the deep-fold rollouts, so it is not tried there.
-        let warm_contact = warm_ok
-            && self
-                .modules
-                .iter()
-                .zip(&out.shapes)
-                .any(|(g, s)| g.plate_clearances(s).iter().any(|c| *c < CONTACT_DISTANCE));
+        let warm_contact = warm_ok && self.in_contact(&out.shapes);
         let mut missed = None;
-        if fast && warm_contact {
-            self.miss.get_or_insert(FastPathMiss::WarmContact);
-        } else if fast {
+        if fast {
             match self.solve_newton(&displacements, warm, out) {
                 Ok(()) => return Ok(()),
                 Err(miss) => {
@@ -717,8 +734,14 @@ impl ThreeTendonSolver {
     }
 
     /// The fast path ([`Method::Newton`]): writes a certified solution into `out`, or leaves
-    /// `out` alone and says why not. Allocation-free once `out` has been
-    /// filled for this chain.
+    /// `out` alone and says why not. Allocation-free once `out` has been filled for this
+    /// chain. A warm solve starts at the warm start itself (the previous equilibrium, its
+    /// contacts active): Newton's method from there continues the branch the warm start is
+    /// on, and in the deep-fold rollouts it needed half the iterations of the separable
+    /// start (median 5.5 against 10). Near the tube-free solution (the last answer came from
+    /// the separable start in at most one Newton iteration: a uniform design, or the arm
+    /// near rest) the separable start goes first; where the warm start fails and the plates
+    /// are clear, and on a cold solve, the separable start is tried.
     fn solve_newton(
         &mut self,
         displacements: &[f64; 3],
@@ -726,16 +749,61 @@ impl ThreeTendonSolver {
         out: &mut ThreeTendonSolution,
     ) -> std::result::Result<(), FastPathMiss> {
         let n = self.modules.len();
-        self.separable_lengths(displacements);
         let warm_ok = warm && out.shapes.len() == n;
-        for m in 0..n {
-            let b_ini = self.modules[m].diagonal_rest_lengths();
-            self.newton.x[m] = [0, 1, 2].map(|i| self.diag[m][i] / b_ini[i]);
-            // The branch: the warm shape, or (cold) the separable shape reached from rest.
-            let from = if warm_ok { out.shapes[m] } else { self.rest_shapes[m] };
-            match self.modules[m].track_shape(&self.diag[m], &from) {
-                Ok(s) => self.guesses[m] = s,
-                Err(_) => return Err(FastPathMiss::Start),
+        if !warm_ok {
+            return self.newton_from(displacements, false, false, out);
+        }
+        let clear = !self.in_contact(&out.shapes);
+        if clear && self.separable_near {
+            match self.newton_from(displacements, true, false, out) {
+                Ok(()) => return Ok(()),
+                Err(_) => self.separable_near = false,
+            }
+        }
+        let miss = match self.newton_from(displacements, true, true, out) {
+            Ok(()) => return Ok(()),
+            Err(miss) => miss,
+        };
+        if !clear {
+            return Err(miss);
+        }
+        self.newton_from(displacements, true, false, out)
+    }
+
+    /// Whether any module of `shapes` has its plates in contact.
+    fn in_contact(&self, shapes: &[ModuleShape]) -> bool {
+        self.modules.iter().zip(shapes).any(|(g, s)| g.plate_clearances(s).iter().any(|c| *c < CONTACT_DISTANCE))
+    }
+
+    /// One run of the fast path: from the separable solution (`from_warm` false; its branch
+    /// tracked from the warm shapes when `warm`, else from rest), or from the warm shapes
+    /// themselves with their contacts active.
+    fn newton_from(
+        &mut self,
+        displacements: &[f64; 3],
+        warm: bool,
+        from_warm: bool,
+        out: &mut ThreeTendonSolution,
+    ) -> std::result::Result<(), FastPathMiss> {
+        let n = self.modules.len();
+        if from_warm {
+            for m in 0..n {
+                let b_ini = self.modules[m].diagonal_rest_lengths();
+                let lo = self.lower[m];
+                self.newton.x[m] = [0, 1, 2].map(|i| (out.shapes[m].diagonals[i] / b_ini[i]).clamp(lo[i], 1.0));
+                self.guesses[m] = out.shapes[m];
+            }
+        } else {
+            self.separable_lengths(displacements);
+            for m in 0..n {
+                let b_ini = self.modules[m].diagonal_rest_lengths();
+                self.newton.x[m] = [0, 1, 2].map(|i| self.diag[m][i] / b_ini[i]);
+                // The branch: the warm shape, or (cold) the separable shape reached from rest.
+                let from = if warm { out.shapes[m] } else { self.rest_shapes[m] };
+                match self.modules[m].track_shape(&self.diag[m], &from) {
+                    Ok(s) => self.guesses[m] = s,
+                    Err(_) => return Err(FastPathMiss::Start),
+                }
             }
         }
         let problem = Problem {
@@ -743,9 +811,9 @@ impl ThreeTendonSolver {
             tubes: &self.tubes,
             stiff: &self.stiff,
             lower: &self.lower,
-            rest_shapes: &self.rest_shapes,
             guesses: &self.guesses,
             warm: true,
+            contacts_at_start: from_warm,
             displacements: *displacements,
             kkt_tolerance: self.settings.kkt_tolerance,
         };
@@ -755,14 +823,15 @@ impl ThreeTendonSolver {
                 Reject::Indefinite => FastPathMiss::Indefinite,
                 Reject::NegativeTension => FastPathMiss::NegativeTension,
                 Reject::NotConverged => FastPathMiss::NotConverged,
+                Reject::PlateClearance => FastPathMiss::PlateClearance,
             });
         }
         let work = &self.newton;
-        // Plates not passing through each other (the SQP handles contact).
+        // Plates not passing through each other (the active contacts are met to the rows'
+        // tolerance).
         for m in 0..n {
-            if work.x[m].iter().any(|x| *x < 1.0)
-                && self.modules[m].plate_clearances(&work.evals[m].shape).iter().any(|c| *c < 0.0)
-            {
+            let floor = -1e-10 * self.modules[m].diagonal_rest_lengths()[0];
+            if work.evals[m].clearance.iter().any(|c| *c < floor) {
                 return Err(FastPathMiss::PlateClearance);
             }
         }
@@ -793,88 +862,8 @@ impl ThreeTendonSolver {
         out.convergence =
             Convergence { iterations: work.iterations, kkt_residual: work.kkt, violation, path: SolvePath::Newton };
         out.method = Method::Newton;
+        self.separable_near = !from_warm && work.iterations <= 1;
         Ok(())
-    }
-
-    /// An independent check of a solution's first-order optimality for the problem it
-    /// solved (the achieved displacements): the energy's derivatives by central finite
-    /// differences through the kinematics (not the solver's own gradients), against the
-    /// reported tensions. Modules whose plates touch carry an unknown contact reaction and are
-    /// left out of the stationarity test (counted in [`KktCheck::contact_modules`]).
-    pub fn verify(&self, stiffness: &[f64], sol: &ThreeTendonSolution) -> Result<KktCheck> {
-        let n = self.modules.len();
-        if stiffness.len() != 3 * n || sol.shapes.len() != n {
-            return Err(OrigamiError::WrongLength { name: "stiffness", got: stiffness.len(), expected: 3 * n });
-        }
-        let energy_of = |m: usize, b: &[f64; 3]| -> Result<f64> {
-            let shape = self.modules[m].try_shape(b, &sol.shapes[m])?;
-            let k = [stiffness[3 * m], stiffness[3 * m + 1], stiffness[3 * m + 2]];
-            Ok(crate::energy::module_energy(&self.modules[m], &k, &shape))
-        };
-        let mut check = KktCheck::default();
-        let scale = (0..n)
-            .flat_map(|m| (0..3).map(move |i| (m, i)))
-            .map(|(m, i)| 4.0 * stiffness[3 * m + i] / self.modules[m].diagonal_rest_lengths()[i])
-            .fold(0.0_f64, f64::max)
-            .max(sol.tensions.iter().fold(0.0_f64, |a, t| a.max(*t)));
-        for side in 0..3 {
-            let rest: f64 = self.modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum();
-            let used: f64 = sol.shapes.iter().map(|s| s.diagonals[side]).sum();
-            let limit = rest - sol.achieved[side];
-            let b_ref = rest / n as f64;
-            check.feasibility = check.feasibility.max((used - limit).max(0.0) / b_ref);
-            if sol.tensions[side] < 0.0 {
-                check.complementarity = check.complementarity.max(-sol.tensions[side] / scale);
-            }
-            if sol.tensions[side] > SLACK_TENSION {
-                check.complementarity = check.complementarity.max((limit - used).abs() / b_ref);
-            }
-        }
-        for (m, g) in self.modules.iter().enumerate() {
-            let shape = &sol.shapes[m];
-            let clear = g.plate_clearances(shape).iter().fold(f64::INFINITY, |a, c| a.min(*c));
-            let b_ini = g.diagonal_rest_lengths();
-            check.feasibility = check.feasibility.max((-clear).max(0.0) / b_ini[0]);
-            for i in 0..3 {
-                let lo = self.lower[m][i] * b_ini[i];
-                let b = shape.diagonals[i];
-                check.feasibility = check.feasibility.max(((lo - b).max(0.0) + (b - b_ini[i]).max(0.0)) / b_ini[i]);
-            }
-            if clear < CONTACT_DISTANCE {
-                check.contact_modules += 1;
-                continue;
-            }
-            let base = energy_of(m, &shape.diagonals)?;
-            let h = 1e-7 * b_ini[0];
-            for i in 0..3 {
-                let t = sol.tensions[i];
-                let b = shape.diagonals[i];
-                let mut minus = shape.diagonals;
-                minus[i] -= h;
-                let lo = self.lower[m][i] * b_ini[i];
-                // Within the stencil of a bound, or within the interior-point solver's distance
-                // from it (1e-6 of a rest length), the one-sided test applies (a moving
-                // diagonal there passes it too: its slope is minus the tension).
-                let band = (2.0 * h).max(1e-6 * b_ini[i]);
-                if b + band >= b_ini[i] {
-                    // Straight: shortening must cost at least the tension.
-                    let down = (base - energy_of(m, &minus)?) / h;
-                    check.note((down + t).max(0.0) / scale, m, i);
-                } else if b - band <= lo {
-                    let mut plus = shape.diagonals;
-                    plus[i] += h;
-                    let up = (energy_of(m, &plus)? - base) / h;
-                    // Folded: lengthening must not pay more than the tension.
-                    check.note((-(up + t)).max(0.0) / scale, m, i);
-                } else {
-                    let mut plus = shape.diagonals;
-                    plus[i] += h;
-                    let slope = (energy_of(m, &plus)? - energy_of(m, &minus)?) / (2.0 * h);
-                    check.note((slope + t).abs() / scale, m, i);
-                }
-            }
-        }
-        Ok(check)
     }
 
     /// Minimum-energy shape for stiffness `S` (3N entries, N·m/rad) and tendon displacements
@@ -901,41 +890,67 @@ impl ThreeTendonSolver {
         plates_first: bool,
     ) -> Result<ThreeTendonSolution> {
         let displacements = *displacements;
-        let stiff = self.stiff.clone();
-        // Start at the exact tube-free solution (cheap, and close when the tubes are soft
-        // compared with the SVJs); a warm start supplies the kinematic branch, and is the start
-        // itself if the tube-free shape cannot be reached from it.
-        self.separable_lengths(&displacements);
+        let tendons = TendonModel::Three { displacements };
         let n = self.modules.len();
         let warm = warm.filter(|w| w.len() == n);
-        let mut start: Vec<ModuleShape> = Vec::with_capacity(n);
-        for m in 0..n {
-            let guess = warm.map_or_else(|| self.modules[m].rest_shape(), |w| w[m]);
-            match self.modules[m].track_shape(&self.diag[m], &guess) {
-                Ok(shape) => start.push(shape),
-                Err(_) => start.push(guess),
+        // A warm start is where the SQP starts. The tube-free shape ignores the plates: from a
+        // warm start in contact (or near one) it can lie near another local minimum than the
+        // one the warm start continues to (measured: answers 20 mm from the warm start for a
+        // 5 mm command, where the continuous one moves 0.3-4.5 mm; near the end of a contact
+        // branch a continuation restarted there went back and forth between two branches).
+        let mut sol = match warm {
+            Some(w) => {
+                let plates = plates_first || self.in_contact(w);
+                self.sqp_solve(tendons, w, plates)
             }
-        }
-        let start = &start;
-        // Without the plate rows first (a smaller subproblem) unless contact is likely; if the
-        // result has a plate passing the other, solve again with the clearances as constraints.
-        let tendons = TendonModel::Three { displacements };
-        let clear = |shapes: &[ModuleShape], modules: &[ModuleGeometry]| {
-            modules.iter().zip(shapes).all(|(g, s)| g.plate_clearances(s).iter().all(|c| *c >= 0.0))
+            None => Err(OrigamiError::NotConverged {
+                iterations: 0,
+                kkt_residual: f64::NAN,
+                violation: f64::NAN,
+                reason: "no warm start".into(),
+            }),
         };
-        let mut sol = if plates_first {
-            self.sqp.solve(&self.modules, &stiff, tendons, start, &self.settings)
-        } else {
-            self.sqp_free.solve(&self.modules, &stiff, tendons, start, &self.settings)
-        };
-        if !plates_first && !matches!(&sol, Ok(s) if clear(&s.shapes, &self.modules)) {
-            sol = self.sqp.solve(&self.modules, &stiff, tendons, start, &self.settings);
+        if sol.is_err() && !(self.stepping && warm.is_some()) {
+            // The exact tube-free solution (cheap, and close when the tubes are soft compared
+            // with the SVJs): the start of a cold solve and the second try of a warm one. A
+            // warm start supplies its kinematic branch, and is the start itself if the
+            // tube-free shape cannot be reached from it.
+            self.separable_lengths(&displacements);
+            let mut start: Vec<ModuleShape> = Vec::with_capacity(n);
+            for m in 0..n {
+                let guess = warm.map_or_else(|| self.rest_shapes[m], |w| w[m]);
+                start.push(self.modules[m].track_shape(&self.diag[m], &guess).unwrap_or(guess));
+            }
+            sol = self.sqp_solve(tendons, &start, plates_first);
         }
         let sol = sol?;
         // A tendon with `D_i <= 0` cannot pull: its row is implied by the bounds `b <= b_ini`,
         // and the interior-point split of the multiplier between the two is arbitrary.
         let tensions = [0, 1, 2].map(|i| if displacements[i] <= 0.0 { 0.0 } else { sol.tensions[i] });
         Ok(self.package(sol.shapes, sol.energy, tensions, sol.convergence, Method::Sqp))
+    }
+
+    /// One SQP solve from `start`: without the plate rows first (a smaller subproblem)
+    /// unless contact is likely; if the result has a plate passing the other, again with the
+    /// clearances as constraints.
+    fn sqp_solve(
+        &mut self,
+        tendons: TendonModel,
+        start: &[ModuleShape],
+        plates_first: bool,
+    ) -> Result<crate::sqp::ChainSolution> {
+        if !plates_first {
+            let sol = self.sqp_free.solve(&self.modules, &self.stiff, tendons, start, &self.settings);
+            if matches!(&sol, Ok(s) if self.plates_clear(&s.shapes)) {
+                return sol;
+            }
+        }
+        self.sqp.solve(&self.modules, &self.stiff, tendons, start, &self.settings)
+    }
+
+    /// Whether no plate of `shapes` passes through the other plate of its module.
+    fn plates_clear(&self, shapes: &[ModuleShape]) -> bool {
+        self.modules.iter().zip(shapes).all(|(g, s)| g.plate_clearances(s).iter().all(|c| *c >= 0.0))
     }
 
     fn package(

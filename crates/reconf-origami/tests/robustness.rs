@@ -58,6 +58,7 @@ fn accept(solver: &ThreeTendonSolver, s: &[f64], d: &[f64; 3], sol: &ThreeTendon
     stats.solves += 1;
     *stats.paths.entry(format!("{:?}", sol.convergence.path)).or_default() += 1;
     let check = solver.verify(s, sol).expect("verify");
+    assert!(check.second_order < 1e-6, "{check:?}: not a local minimum at S {s:?} D {d:?}");
     stats.worst_stationarity = stats.worst_stationarity.max(check.stationarity);
     stats.worst_feasibility = stats.worst_feasibility.max(check.feasibility);
     if check.stationarity >= STATIONARITY_TOL {
@@ -356,58 +357,168 @@ fn a_contact_stop_never_overshoots_the_command() {
     }
 }
 
-/// A policy pressing its tendons against a stop (the RL case: blocked tendons pulled further
-/// at every step, the others where they are) gets the blocked answer at once, and it is the
-/// answer the search gives from that state; a release moves on from it.
-#[test]
-fn pulling_a_blocked_tendon_further_keeps_the_blocked_answer() {
-    let s = [2.34, 0.79, 0.71, 0.43, 2.19, 2.48, 0.9, 0.96, 0.82, 1.66, 1.42, 2.12, 0.84, 2.24, 1.37];
-    let mut solver = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+/// A design and a pull (per step, tendon `i` by `PULL[i]` x 5 mm from where it is) that end at a
+/// stop of the structure: after 49 steps two plates press on each other and tendons 1 and 2 stop
+/// (found by a search over 1,000 random designs; 2 stops in 80,000 steps, every other one an
+/// answer at the command). With the SQP answering contacts the old scenario of this test
+/// stopped at a contact corner whose linearised rows the SQP could not meet; the fast path's
+/// contact rows pass it.
+const STOP_DESIGN: [f64; 15] = [
+    1.62574388530266,
+    1.7486766939869982,
+    1.1853225378315653,
+    0.6168210369299261,
+    1.7737888305018346,
+    0.6996399722245703,
+    1.7214999978807284,
+    1.8149753240215953,
+    1.218123302842093,
+    0.5186390293810753,
+    0.5304169501214482,
+    2.0136896141446377,
+    2.1184020476752843,
+    1.0680178177516617,
+    1.5084085096452204,
+];
+const PULL: [f64; 3] = [0.3139410736296444, 0.4374923870692383, 0.0];
+
+/// The walk to the stop of [`STOP_DESIGN`].
+fn walk_to_the_stop(solver: &mut ThreeTendonSolver) -> ThreeTendonSolution {
     let reach = solver.reach();
     let mut out = ThreeTendonSolution::empty();
-    // Tendon 1 first, then tendon 0 with it, in 5 mm steps, as the policy does, until stopped.
-    let mut command = [0.0; 3];
     let mut warm = false;
-    for _ in 0..60 {
+    for _ in 0..80 {
+        let command = [0, 1, 2].map(|i| (out.achieved[i] + 5.0 * MM * PULL[i]).min(reach[i]));
+        solver.solve_into(&STOP_DESIGN, command, warm, Method::Auto, &mut out).expect("answer");
+        warm = true;
         if out.blocked.iter().any(Option::is_some) {
             break;
         }
-        command[1] = (out.achieved[1] + 5.0 * MM).min(reach[1]);
-        if out.achieved[1] > 25.0 * MM {
-            command[0] = (out.achieved[0] + 5.0 * MM).min(reach[0]);
-        }
-        solver.solve_into(&s, command, warm, Method::Auto, &mut out).expect("answer");
-        warm = true;
     }
     assert!(out.blocked.iter().any(Option::is_some), "the walk ends at a stop: {:?}", out.achieved);
+    let check = solver.verify(&STOP_DESIGN, &out).expect("verify");
+    assert!(check.stationarity < STATIONARITY_TOL && check.second_order < 1e-6, "{check:?}");
+    out
+}
+
+/// A policy pressing its tendons against a stop (the RL case: blocked tendons pulled further
+/// at every step, the others where they are) gets the kept blocked answer without a search
+/// where the stop holds, and it is the answer a search gives from that state; a release moves
+/// on from it. The stop here is the SQP's with no iteration allowed (every pull stops at once),
+/// so that it holds for certain.
+#[test]
+fn pulling_a_blocked_tendon_further_keeps_the_blocked_answer() {
+    let settings = reconf_origami::SolverSettings { max_iterations: 0, ..Default::default() };
+    let new = || ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver").with_settings(settings);
+    let s = [0.8, 1.6, 1.1, 2.0, 0.7, 1.3];
+    let mut solver = new();
+    let mut out = ThreeTendonSolution::empty();
+    solver.solve_into(&s, [0.0; 3], false, Method::Sqp, &mut out).expect("rest");
+    solver.solve_into(&s, [4.0 * MM, 0.0, 0.0], true, Method::Sqp, &mut out).expect("stop");
+    assert_eq!(out.blocked, [Some(Blocked::BranchEnd), None, None]);
     let stop = out.clone();
+    let pressed = [9.0 * MM, 0.0, 0.0];
+    solver.solve_into(&s, pressed, true, Method::Sqp, &mut out).expect("answer");
+    // The same answer, untouched (a search would have re-solved it: another solver report).
+    assert!(out == stop && out.shapes() == stop.shapes(), "kept answer {:?} vs {:?}", out.achieved, stop.achieved);
+    let mut fresh = new();
+    let mut searched = stop.clone();
+    fresh.solve_into(&s, pressed, true, Method::Sqp, &mut searched).expect("answer");
+    assert_eq!(searched.blocked, stop.blocked);
+    assert_eq!(searched.achieved, stop.achieved);
+    // Releasing the blocked tendon moves on from the stop (the start meets a released row).
+    solver.solve_into(&s, [-MM, 0.0, 0.0], true, Method::Sqp, &mut out).expect("answer");
+    assert_eq!(out.blocked, [None; 3]);
+}
+
+/// Pressing against a stop the walk met: the fast path from the stop itself goes on (a stop
+/// found along one path can let a solve from it through), as a fresh solver from the same state
+/// does; the kept answer is only the answer where that attempt fails.
+#[test]
+fn pressing_against_a_stop_that_lets_through_moves_on() {
+    let s = STOP_DESIGN;
+    let mut solver = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+    let reach = solver.reach();
+    let stop = walk_to_the_stop(&mut solver);
     let pressed =
         [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
     let pressed = [0, 1, 2].map(|i| pressed[i].min(reach[i]));
+    let mut out = stop.clone();
     solver.solve_into(&s, pressed, true, Method::Auto, &mut out).expect("answer");
-    // The same answer, untouched (a search would have re-solved it: another solver report).
-    assert!(out == stop && out.shapes() == stop.shapes(), "kept answer {:?} vs {:?}", out.achieved, stop.achieved);
-    // A solver without the kept answer searches from the same state (re-solved there first)
-    // and stops at the same place, to the micrometre (its adaptive steps end within about
-    // 0.1 µm of where the first search ended).
     let mut fresh = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
-    let mut searched = stop.clone();
-    fresh.solve_into(&s, stop.achieved, true, Method::Auto, &mut searched).expect("answer");
-    fresh.solve_into(&s, pressed, true, Method::Auto, &mut searched).expect("answer");
-    assert_eq!(searched.blocked.map(|b| b.is_some()), stop.blocked.map(|b| b.is_some()));
-    for i in 0..3 {
-        assert!(
-            (searched.achieved[i] - stop.achieved[i]).abs() < 1e-3 * MM,
-            "{:?} vs {:?}",
-            searched.achieved,
-            stop.achieved
-        );
+    let mut other = stop.clone();
+    fresh.solve_into(&s, stop.achieved, true, Method::Auto, &mut other).expect("answer");
+    fresh.solve_into(&s, pressed, true, Method::Auto, &mut other).expect("answer");
+    assert_eq!(out.blocked, other.blocked);
+    assert_eq!(out.achieved, other.achieved);
+    let ee = (0..3).map(|i| (out.end_effector[i] - other.end_effector[i]).abs()).fold(0.0, f64::max);
+    assert!(ee < 1e-5, "{ee:e} m from the fresh solver's answer");
+    let check = solver.verify(&s, &out).expect("verify");
+    assert!(check.stationarity < STATIONARITY_TOL && check.second_order < 1e-6, "{check:?}");
+}
+
+/// A free tendon moved while the blocked ones are pulled further: no kept answer applies, so
+/// the solver solves again; the answer is the same as a fresh solver's from the same state,
+/// passes the independent check, and (at this stop) moving the free tendon lets the blocked
+/// ones go on: the stop was one of the pull's direction, not of the structure.
+#[test]
+fn a_free_tendon_moved_while_a_blocked_one_is_pulled() {
+    let s = STOP_DESIGN;
+    let mut solver = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+    let stop = walk_to_the_stop(&mut solver);
+    let free = (0..3).find(|&i| stop.blocked[i].is_none()).expect("a free tendon");
+    let mut fresh = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+    let mut at_stop = stop.clone();
+    fresh.solve_into(&s, stop.achieved, true, Method::Auto, &mut at_stop).expect("answer");
+    for k in 1..=3 {
+        let mut command =
+            [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
+        command[free] += k as f64 * MM;
+        let mut out = stop.clone();
+        solver.solve_into(&s, command, true, Method::Auto, &mut out).expect("answer");
+        let mut other = at_stop.clone();
+        fresh.solve_into(&s, command, true, Method::Auto, &mut other).expect("answer");
+        let ee = (0..3).map(|i| (out.end_effector[i] - other.end_effector[i]).abs()).fold(0.0, f64::max);
+        assert!(ee < 1e-5, "{k} mm: {ee:e} m from the fresh solver's answer");
+        let check = solver.verify(&s, &out).expect("verify");
+        assert!(check.stationarity < STATIONARITY_TOL && check.second_order < 1e-6, "{check:?}");
+        assert_eq!(out.achieved, command, "{k} mm: {:?}", out.blocked);
     }
-    // Releasing a blocked tendon moves on from the stop.
-    let i = (0..3).find(|&i| stop.blocked[i].is_some()).expect("a blocked tendon");
-    let mut release = stop.achieved;
-    release[i] -= 2.0 * MM;
-    solver.solve_into(&s, release, true, Method::Auto, &mut out).expect("answer");
-    assert_eq!(out.achieved[i], release[i]);
-    assert!(out.blocked[i].is_none());
+}
+
+/// The cost of the two tests above's cases, as the RL step meets them (BENCHMARKS.md):
+/// `cargo test --release -p reconf-origami --test robustness -- --ignored --nocapture stop_costs`.
+#[test]
+#[ignore = "measurement: run with --release --ignored --nocapture"]
+fn stop_costs() {
+    let s = STOP_DESIGN;
+    let mut solver = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
+    let t0 = std::time::Instant::now();
+    let stop = walk_to_the_stop(&mut solver);
+    println!("walk of {} mm to the stop: {:.1} ms", stop.achieved[1] / MM, t0.elapsed().as_secs_f64() * 1e3);
+    let free = (0..3).find(|&i| stop.blocked[i].is_none()).expect("a free tendon");
+    let (mut pressing, mut moving, mut worst) = (0.0, 0.0, 0.0_f64);
+    let steps = 20;
+    for k in 0..steps {
+        let pressed =
+            [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
+        let mut out = stop.clone();
+        let t0 = std::time::Instant::now();
+        solver.solve_into(&s, pressed, true, Method::Auto, &mut out).expect("answer");
+        pressing += t0.elapsed().as_secs_f64();
+        let mut command = pressed;
+        command[free] += 0.3 * 5.0 * MM * ((k as f64 + 0.5) / steps as f64 * 2.0 - 1.0);
+        let mut out = stop.clone();
+        let t0 = std::time::Instant::now();
+        solver.solve_into(&s, command.map(|c| c.max(0.0)), true, Method::Auto, &mut out).expect("answer");
+        let dt = t0.elapsed().as_secs_f64();
+        moving += dt;
+        worst = worst.max(dt);
+    }
+    println!(
+        "pressing against the stop: {:.3} ms per step; a free tendon moved by up to +-1.5 mm with it: {:.2} ms per step (worst {:.2} ms)",
+        1e3 * pressing / steps as f64,
+        1e3 * moving / steps as f64,
+        1e3 * worst
+    );
 }
