@@ -498,7 +498,7 @@ fn stop_costs() {
     println!("walk of {} mm to the stop: {:.1} ms", stop.achieved[1] / MM, t0.elapsed().as_secs_f64() * 1e3);
     let free = (0..3).find(|&i| stop.blocked[i].is_none()).expect("a free tendon");
     let (mut pressing, mut moving, mut worst) = (0.0, 0.0, 0.0_f64);
-    let steps = 20;
+    let steps = 100;
     for k in 0..steps {
         let pressed =
             [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
