@@ -130,8 +130,9 @@
 //! itself (its contacts active), which keeps it on the warm start's branch. Its result is
 //! returned only when it passes the same KKT test as the SQP (stationarity, bound and
 //! contact multipliers' signs below [`SolverSettings::kkt_tolerance`], taut tendons met
-//! with equality and non-negative tensions, plates clear, the reduced Hessian positive
-//! definite) and the continuity test against the warm start; otherwise clarabel's SQP
+//! with equality and non-negative tensions, slack ones as inequalities (a pulled tendon that
+//! would push is let go of), plates clear, the reduced Hessian positive definite) and the
+//! continuity test against the warm start; otherwise clarabel's SQP
 //! solves the problem. [`Convergence::path`] says which path produced a solution.
 //!
 //! Every displacement within reach gets an answer. A three-tendon solve whose direct path

@@ -25,12 +25,14 @@
 //! triangular solve). A held diagonal whose bound multiplier has the wrong sign is freed, a
 //! contact whose multiplier is negative is released; a moving diagonal that reaches a bound is
 //! held and a clearance that reaches zero becomes a contact (a ratio test on the step); the
-//! Newton iterations restart on the new set.
+//! Newton iterations restart on the new set. A pulled tendon whose tension comes out
+//! negative at such a point goes slack: its row leaves the set for the rest of the solve and
+//! has to be met as the inequality it is (the caller checks it).
 //!
 //! The result is only used when it is certified: the scaled KKT residual (stationarity with
 //! those multipliers, the sign of every bound and contact multiplier, the complementarity of
 //! the tendon rows, as in the SQP) is below the SQP's tolerance, every taut tendon meets its
-//! row with equality and has a non-negative tension, every clearance is met (active ones at
+//! row with equality and has a non-negative tension, every slack one its row as an inequality, every clearance is met (active ones at
 //! zero), and the second-order condition holds: every module's reduced Hessian of the
 //! Lagrangian is positive definite (at the answer for modules in contact, where the contact
 //! curvature weighs in; elsewhere the SVJ part is exact at the answer and the tube part from
@@ -291,8 +293,6 @@ pub(crate) enum Reject {
     Kinematics,
     /// A reduced Hessian block or the tendon Schur complement is not positive definite.
     Indefinite,
-    /// A taut tendon came out with a negative tension.
-    NegativeTension,
     /// No certified point within the iteration limits.
     NotConverged,
     /// The start has a plate through the other plate of its module (a start without contacts).
@@ -484,6 +484,10 @@ pub(crate) struct NewtonWork {
     blocks: Vec<Option<Block>>,
     fresh: Vec<bool>,
     pub tensions: [f64; 3],
+    /// The tendon rows held with equality: the pulled tendons less those let go of (a
+    /// negative tension at a converged point); a row let go of only has to be met as the
+    /// inequality it is (the tendon slack).
+    pub active: [bool; 3],
     /// The last Newton step per module (scaled lengths).
     step: Vec<[f64; 3]>,
     /// Held diagonals with a wrong-signed bound multiplier (set by `multipliers`).
@@ -547,6 +551,7 @@ impl NewtonWork {
             blocks: vec![None; n],
             fresh: vec![false; n],
             tensions: [0.0; 3],
+            active: [false; 3],
             step: vec![[0.0; 3]; n],
             wrong: vec![[false; 3]; n],
             kkt: f64::INFINITY,
@@ -804,7 +809,8 @@ impl NewtonWork {
     /// the warm start's). On success the evaluations, tensions and KKT residual are in `self`.
     pub(crate) fn solve(&mut self, p: &Problem<'_>) -> Result<(), Reject> {
         let n = p.modules.len();
-        let active = [0, 1, 2].map(|i| p.displacements[i] > 0.0);
+        let mut active = [0, 1, 2].map(|i| p.displacements[i] > 0.0);
+        self.active = active;
         for m in 0..n {
             for i in 0..3 {
                 if p.contacts_at_start && self.x[m][i] >= 1.0 - 1e-9 {
@@ -914,8 +920,16 @@ impl NewtonWork {
                 }
                 None => {}
             }
-            if self.tensions.iter().zip(&active).any(|(t, a)| *a && *t < 0.0) {
-                return Err(Reject::NegativeTension);
+            // A taut tendon that pushes goes slack: its row is let go of (for good in this
+            // solve; the answer must still meet it as an inequality, which the caller checks).
+            let pushing = (0..3)
+                .filter(|&i| active[i] && self.tensions[i] < 0.0)
+                .min_by(|&a, &b| self.tensions[a].total_cmp(&self.tensions[b]));
+            if let Some(i) = pushing {
+                active[i] = false;
+                self.active = active;
+                self.tensions[i] = 0.0;
+                continue;
             }
             if kkt < p.kkt_tolerance && self.row_residual < ROW_TOLERANCE && self.contact_residual < ROW_TOLERANCE {
                 return self.second_order(p, &active);

@@ -153,7 +153,9 @@ pub enum FastPathMiss {
     Kinematics,
     /// A Hessian block or the tendon Schur complement was not positive definite.
     Indefinite,
-    /// A taut tendon came out with a negative tension.
+    /// A taut tendon came out with a negative tension (no longer reported: the fast path
+    /// lets such a tendon go slack and checks its row as an inequality; kept for the
+    /// interface's names).
     NegativeTension,
     /// No certified point within the iteration and active-set limits.
     NotConverged,
@@ -203,6 +205,8 @@ pub struct ThreeTendonSolver {
     /// The start of the current solve (warm shapes or rest) and its displacements.
     from_shapes: Vec<ModuleShape>,
     from_d: [f64; 3],
+    /// Which tendons the warm start held taut.
+    from_taut: [bool; 3],
     /// The first fast-path miss of the current solve.
     miss: Option<FastPathMiss>,
     /// The last certified answer came from the separable start in at most one Newton
@@ -290,6 +294,7 @@ impl ThreeTendonSolver {
             prev_stiff: vec![[0.0; 3]; n],
             from_shapes: Vec::with_capacity(n),
             from_d: [0.0; 3],
+            from_taut: [false; 3],
             miss: None,
             separable_near: true,
             stepping: false,
@@ -449,6 +454,7 @@ impl ThreeTendonSolver {
                 .sum::<f64>()
                 .max(0.0)
         });
+        self.from_taut = [0, 1, 2].map(|i| warm_ok && out.tensions[i] > SLACK_TENSION);
         let direct = self.solve_direct(&displacements, warm_ok, method, out);
         match direct {
             Ok(()) => {
@@ -503,6 +509,15 @@ impl ThreeTendonSolver {
         let mut blocked: [Option<Blocked>; 3] = [None; 3];
         let mut snap = false;
         let mut have_good = false;
+        if (0..3).any(|i| self.from_taut[i] && current[i] < self.from_d[i]) {
+            // A taut tendon released: the shape at the released rows first, then the path
+            // from there (every step of the path would otherwise solve the release again;
+            // measured: a deep fold's step whose steps all failed down to 1e-4 of the way,
+            // 0.2 s). A slack tendon's row is met by the start already.
+            let start_shapes = good.shapes.clone();
+            self.finish_from_shapes(&start_shapes, &current, &mut good);
+            have_good = true;
+        }
         for _round in 0..4 {
             let start = current;
             let way = (0..3).map(|i| (goal[i] - start[i]).abs()).fold(0.0, f64::max);
@@ -821,7 +836,6 @@ impl ThreeTendonSolver {
             return Err(match e {
                 Reject::Kinematics => FastPathMiss::Kinematics,
                 Reject::Indefinite => FastPathMiss::Indefinite,
-                Reject::NegativeTension => FastPathMiss::NegativeTension,
                 Reject::NotConverged => FastPathMiss::NotConverged,
                 Reject::PlateClearance => FastPathMiss::PlateClearance,
             });
@@ -842,8 +856,8 @@ impl ThreeTendonSolver {
             let limit: f64 =
                 self.modules.iter().map(|g| g.diagonal_rest_lengths()[side]).sum::<f64>() - displacements[side];
             let used: f64 = work.evals.iter().map(|e| e.shape.diagonals[side]).sum();
-            // A taut tendon meets its row with equality.
-            let gap = if displacements[side] > 0.0 { (used - limit).abs() } else { (used - limit).max(0.0) };
+            // A taut tendon meets its row with equality, a slack one as an inequality.
+            let gap = if work.active[side] { (used - limit).abs() } else { (used - limit).max(0.0) };
             violation = violation.max(gap / b_ref);
         }
         if violation >= self.settings.feasibility_tolerance {
@@ -857,7 +871,7 @@ impl ThreeTendonSolver {
         let ee = end_effector(&out.modules);
         out.end_effector = [ee.x, ee.y, ee.z];
         out.energy = work.evals.iter().map(|e| e.energy).sum();
-        out.tensions = [0, 1, 2].map(|i| if displacements[i] <= 0.0 { 0.0 } else { work.tensions[i] });
+        out.tensions = [0, 1, 2].map(|i| if work.active[i] { work.tensions[i] } else { 0.0 });
         out.slack = out.tensions.map(|t| t <= SLACK_TENSION);
         out.convergence =
             Convergence { iterations: work.iterations, kkt_residual: work.kkt, violation, path: SolvePath::Newton };
