@@ -92,7 +92,7 @@ impl TubeRest {
             clearance_grad: [Vector3::zeros(); 6],
         };
         let mut tubes = TubeRest { ends, bottom_unit, top_unit, rest: placeholder, rest_hess: Matrix3::zeros() };
-        if let Some(mut e) = evaluate_with_clearances(g, &tubes, &[0.0; 3], &[1.0; 3], &rest_shape) {
+        if let Some(mut e) = evaluate_at::<true>(g, &tubes, &[0.0; 3], &[1.0; 3], &rest_shape) {
             // Exactly the rest shape: no tube angle, no tube force.
             e.shape = rest_shape;
             e.energy = 0.0;
@@ -165,18 +165,9 @@ pub(crate) fn evaluate(
     evaluate_at::<false>(g, rest, k, x, guess)
 }
 
-/// [`evaluate`] with the plate clearances and their gradients (the fast path's constraints).
-pub(crate) fn evaluate_with_clearances(
-    g: &ModuleGeometry,
-    rest: &TubeRest,
-    k: &[f64; 3],
-    x: &[f64; 3],
-    guess: &ModuleShape,
-) -> Option<ModuleEval> {
-    evaluate_at::<true>(g, rest, k, x, guess)
-}
-
-fn evaluate_at<const CLEARANCES: bool>(
+/// [`evaluate`], with the plate clearances and their gradients where `CLEARANCES` (the fast
+/// path's constraints).
+pub(crate) fn evaluate_at<const CLEARANCES: bool>(
     g: &ModuleGeometry,
     rest: &TubeRest,
     k: &[f64; 3],
@@ -586,7 +577,7 @@ impl NewtonWork {
                 // to the same 0.5 rad).
                 p.tubes[m].rest.predict(&b, 0.5)
             };
-            self.evals[m] = evaluate_with_clearances(&p.modules[m], &p.tubes[m], &p.stiff[m], &self.x[m], &guess)
+            self.evals[m] = evaluate_at::<true>(&p.modules[m], &p.tubes[m], &p.stiff[m], &self.x[m], &guess)
                 .ok_or(Reject::Kinematics)?;
         }
         self.fresh[m] = true;
@@ -641,8 +632,8 @@ impl NewtonWork {
             let h = FD_HESSIAN;
             xm[i] -= h;
             let guess = self.evals[m].predict(&[0, 1, 2].map(|r| xm[r] * b_ini[r]), 0.1);
-            let e = evaluate_with_clearances(&p.modules[m], &p.tubes[m], &[0.0; 3], &xm, &guess)
-                .ok_or(Reject::Kinematics)?;
+            let e =
+                evaluate_at::<true>(&p.modules[m], &p.tubes[m], &[0.0; 3], &xm, &guess).ok_or(Reject::Kinematics)?;
             for r in 0..3 {
                 self.tube_hess[m][(r, i)] = (tube_grad[r] - e.grad[r]) / h;
             }
@@ -1220,7 +1211,7 @@ mod tests {
             for b in [[45.0, 50.0, 40.0], [52.0, 3.0, 48.0], [20.0, 21.0, 22.0], [2.0, 30.0, 6.0]] {
                 let x = b.map(|v| v * MM / b_ini);
                 let shape = g.track_shape(&b.map(|v| v * MM), &g.rest_shape()).expect("shape");
-                let e = evaluate_with_clearances(&g, &rest, &[1.0; 3], &x, &shape).expect("eval");
+                let e = evaluate_at::<true>(&g, &rest, &[1.0; 3], &x, &shape).expect("eval");
                 let direct = g.plate_clearances(&e.shape);
                 for k in 0..6 {
                     assert!((direct[k] - e.clearance[k]).abs() < 1e-14, "{ch:?} {b:?} {k}");
