@@ -28,7 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from reconf.train import evaluate  # noqa: E402
+from reconf.training.reach import evaluate  # noqa: E402
 
 
 def read_csv(path: Path) -> list[dict[str, float]]:

@@ -8,8 +8,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, THESIS_STEP};
-use reconf_origami::geometry::MM;
 use reconf_origami::{Chirality, Method, ModuleGeometry, ThreeTendonSolver};
+use reconf_units::M_PER_MM;
 
 fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
     reconf_origami::geometry::alternating_stack(n, tube).unwrap_or_else(|e| panic!("{e}"))
@@ -28,8 +28,8 @@ fn stiffness(n: usize) -> Vec<f64> {
         .collect()
 }
 
-const D: [f64; 3] = [8.0 * MM, 3.0 * MM, 0.5 * MM];
-const D_NEXT: [f64; 3] = [8.2 * MM, 2.9 * MM, 0.6 * MM];
+const D: [f64; 3] = [8.0 * M_PER_MM, 3.0 * M_PER_MM, 0.5 * M_PER_MM];
+const D_NEXT: [f64; 3] = [8.2 * M_PER_MM, 2.9 * M_PER_MM, 0.6 * M_PER_MM];
 
 fn benches(c: &mut Criterion) {
     let module = ModuleGeometry::table21(Chirality::Ccw);

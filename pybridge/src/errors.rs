@@ -1,6 +1,6 @@
 //! One place that maps every Rust error to a Python exception under `reconf.ReconfError`.
 
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyException, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple};
@@ -14,6 +14,9 @@ static RECONF: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 static INVALID: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 static INFEASIBLE: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 static CONVERGENCE: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static SIMULATION: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static STATE: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static RECORDING: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 
 /// Builds an instance of `class` with `(message,)` or `(message, detail)` as its args.
 fn raise(class: &PyOnceLock<Py<PyAny>>, message: String, detail: Option<Option<Py<PyAny>>>) -> PyErr {
@@ -76,6 +79,38 @@ impl ConvergenceError {
     }
 }
 
+/// A simulation went unstable, or the robot's controller stopped (`ReconfError`,
+/// `RuntimeError`).
+#[derive(Debug)]
+pub struct SimulationError;
+
+impl SimulationError {
+    pub fn new_err(message: impl Into<String>) -> PyErr {
+        raise(&SIMULATION, message.into(), None)
+    }
+}
+
+/// A call out of order: a step before the first reset, a recording closed or already open
+/// (`ReconfError`, `RuntimeError`).
+#[derive(Debug)]
+pub struct StateError;
+
+impl StateError {
+    pub fn new_err(message: impl Into<String>) -> PyErr {
+        raise(&STATE, message.into(), None)
+    }
+}
+
+/// A recording could not be written (`ReconfError`, `OSError`).
+#[derive(Debug)]
+pub struct RecordingError;
+
+impl RecordingError {
+    pub fn new_err(message: impl Into<String>) -> PyErr {
+        raise(&RECORDING, message.into(), None)
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let type_ = py.import("builtins")?.getattr("type")?;
@@ -87,6 +122,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     let value_error = py.get_type::<PyValueError>().into_any();
     let runtime_error = py.get_type::<PyRuntimeError>().into_any();
+    let os_error = py.get_type::<PyOSError>().into_any();
     let classes = [
         ("ReconfError", &RECONF, base.clone()),
         (
@@ -115,9 +151,34 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
             make_class(
                 &type_,
                 "ConvergenceError",
-                vec![base, runtime_error],
+                vec![base.clone(), runtime_error.clone()],
                 "An iterative solver stopped before its tolerance.",
             )?,
+        ),
+        (
+            "SimulationError",
+            &SIMULATION,
+            make_class(
+                &type_,
+                "SimulationError",
+                vec![base.clone(), runtime_error.clone()],
+                "A simulation went unstable, or the robot's controller stopped.",
+            )?,
+        ),
+        (
+            "StateError",
+            &STATE,
+            make_class(
+                &type_,
+                "StateError",
+                vec![base.clone(), runtime_error],
+                "A call out of order: a step before the first reset, a recording closed or already open.",
+            )?,
+        ),
+        (
+            "RecordingError",
+            &RECORDING,
+            make_class(&type_, "RecordingError", vec![base, os_error], "A recording could not be written.")?,
         ),
     ];
     for (name, cell, class) in classes {
@@ -179,4 +240,39 @@ fn nearest_dict<'py>(py: Python<'py>, n: &NearestFeasible) -> PyResult<Bound<'py
         }
     }
     Ok(d)
+}
+
+// -- errors: environments, robot, recordings --
+/// Maps an environment error: bad settings and calls `InvalidParameterError`, a step before
+/// reset `StateError`, the quadruped's errors as [`robot`].
+pub fn env(err: reconf_envs::EnvError) -> PyErr {
+    use reconf_envs::EnvError as E;
+    match err {
+        E::NotReset => StateError::new_err(err.to_string()),
+        E::Robot(e) => robot(e),
+        other => InvalidParameterError::new_err(other.to_string()),
+    }
+}
+
+/// Maps a robot-crate error: bad input `InvalidParameterError`, the origami model's errors as
+/// [`origami`], an unstable simulation or a stopped controller `SimulationError`.
+pub fn robot(err: reconf_robot::RobotError) -> PyErr {
+    use reconf_robot::{RobotError as E, SimError};
+    match err {
+        E::Invalid(_) => InvalidParameterError::new_err(err.to_string()),
+        E::Origami(e) | E::Sim(SimError::Origami(e)) => origami(e),
+        E::Sim(SimError::InvalidParameter(_)) => InvalidParameterError::new_err(err.to_string()),
+        E::Sim(_) | E::Unstable { .. } | E::Stopped | E::Controller(_) => SimulationError::new_err(err.to_string()),
+    }
+}
+
+/// Maps a recorder error: bad input `InvalidParameterError`, a finished recording
+/// `StateError`, a file that cannot be written `RecordingError`.
+pub fn record(err: reconf_record::RecordError) -> PyErr {
+    use reconf_record::RecordError as E;
+    match err {
+        E::Invalid(_) | E::Format(_) => InvalidParameterError::new_err(err.to_string()),
+        E::Finished => StateError::new_err(err.to_string()),
+        other => RecordingError::new_err(other.to_string()),
+    }
 }

@@ -3,6 +3,7 @@
 use pyo3::prelude::*;
 
 mod bistable;
+mod constants;
 mod envs;
 mod errors;
 mod locomotion;
@@ -13,6 +14,7 @@ mod record;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::register(m)?;
+    constants::register(m)?;
     // -- register: bistable --
     bistable::register(m)?;
     // -- register: origami --

@@ -3,55 +3,36 @@
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBool, PyDict, PyList};
 use reconf_origami::central::{CentralTendonSolver, FinalShapeTable, SvjStates, final_shapes};
 use reconf_origami::collision::{DEFAULT_LINK_RADIUS, Obstacle, part_distances};
-use reconf_origami::geometry::MM;
+use reconf_origami::stack::{self, ObstacleEntry, Preset, preset_specs};
 use reconf_origami::three::ThreeTendonSolution;
-use reconf_origami::{
-    Chirality, Method, ModuleGeometry, ModuleGeometrySpec, ModuleResult, OrigamiError, SolvePath, ThreeTendonSolver,
-    TopFrame,
-};
+use reconf_origami::{Method, ModuleGeometry, ModuleResult, OrigamiError, SolvePath, ThreeTendonSolver};
+use reconf_units::M_PER_MM;
 
 use crate::errors;
 
-fn chirality(text: &str) -> PyResult<Chirality> {
-    match text.to_ascii_uppercase().as_str() {
-        "CW" => Ok(Chirality::Cw),
-        "CCW" => Ok(Chirality::Ccw),
-        _ => Err(errors::InvalidParameterError::new_err(format!("chirality must be 'CW' or 'CCW', got {text:?}"))),
-    }
-}
-
 fn geometry(ch: &str, preset: &str, k_tube_nm_per_rad: Option<f64>) -> PyResult<ModuleGeometry> {
-    let ch = chirality(ch)?;
-    let mut spec = match preset {
-        "table21" => ModuleGeometrySpec::table21(ch, TopFrame::default()),
-        "literal" => ModuleGeometrySpec::literal(ch, TopFrame::default()),
-        other => {
-            return Err(errors::InvalidParameterError::new_err(format!(
-                "preset must be 'table21' or 'literal', got {other:?}"
-            )));
-        }
-    };
-    if let Some(k) = k_tube_nm_per_rad {
-        spec.tube_stiffness = k;
-    }
-    ModuleGeometry::try_new(&spec).map_err(errors::origami)
+    Ok(stack(&[ch.to_string()], preset, k_tube_nm_per_rad)?.remove(0))
 }
 
+/// Preset modules of these chiralities (`reconf_origami::stack`'s names), bottom to top.
 fn stack(chiralities: &[String], preset: &str, k_tube: Option<f64>) -> PyResult<Vec<ModuleGeometry>> {
     if chiralities.is_empty() {
         return Err(errors::InvalidParameterError::new_err("at least one module"));
     }
-    chiralities.iter().map(|c| geometry(c, preset, k_tube)).collect()
+    let hands = chiralities.iter().map(|c| stack::parse_chirality(c)).collect::<Result<Vec<_>, _>>();
+    let specs =
+        preset_specs(&hands.map_err(errors::origami)?, Preset::from_name(preset).map_err(errors::origami)?, k_tube);
+    specs.iter().map(ModuleGeometry::try_new).collect::<Result<_, _>>().map_err(errors::origami)
 }
 
 fn modules_into(py: Python<'_>, d: &Bound<'_, PyDict>, modules: &[ModuleResult]) -> PyResult<()> {
     let euler: Vec<Vec<f64>> = modules.iter().map(|m| m.euler_xyz.to_vec()).collect();
-    let dmm: Vec<Vec<f64>> = modules.iter().map(|m| m.d.iter().map(|v| v / MM).collect()).collect();
-    let b: Vec<f64> = modules.iter().flat_map(|m| m.diagonals).map(|v| v / MM).collect();
-    let ee = modules.last().map(|m| m.top_in_base.translation / MM).unwrap_or_default();
+    let dmm: Vec<Vec<f64>> = modules.iter().map(|m| m.d.iter().map(|v| v / M_PER_MM).collect()).collect();
+    let b: Vec<f64> = modules.iter().flat_map(|m| m.diagonals).map(|v| v / M_PER_MM).collect();
+    let ee = modules.last().map(|m| m.top_in_base.translation / M_PER_MM).unwrap_or_default();
     d.set_item("euler_xyz_rad", PyArray2::from_vec2(py, &euler)?)?;
     d.set_item("d_mm", PyArray2::from_vec2(py, &dmm)?)?;
     d.set_item("diagonals_mm", PyArray1::from_vec(py, b))?;
@@ -65,14 +46,14 @@ fn modules_into(py: Python<'_>, d: &Bound<'_, PyDict>, modules: &[ModuleResult])
 pub fn origami_geometry<'py>(py: Python<'py>, chirality: &str, preset: &str) -> PyResult<Bound<'py, PyDict>> {
     let g = geometry(chirality, preset, None)?;
     let d = PyDict::new(py);
-    d.set_item("vertical_mm", PyArray1::from_vec(py, g.vertical_lengths().map(|v| v / MM).to_vec()))?;
-    d.set_item("diagonal_mm", PyArray1::from_vec(py, g.diagonal_rest_lengths().map(|v| v / MM).to_vec()))?;
-    let bottom: Vec<Vec<f64>> = g.bottom_joints().iter().map(|p| (p / MM).iter().copied().collect()).collect();
-    let top: Vec<Vec<f64>> = g.top_joints().iter().map(|p| (p / MM).iter().copied().collect()).collect();
+    d.set_item("vertical_mm", PyArray1::from_vec(py, g.vertical_lengths().map(|v| v / M_PER_MM).to_vec()))?;
+    d.set_item("diagonal_mm", PyArray1::from_vec(py, g.diagonal_rest_lengths().map(|v| v / M_PER_MM).to_vec()))?;
+    let bottom: Vec<Vec<f64>> = g.bottom_joints().iter().map(|p| (p / M_PER_MM).iter().copied().collect()).collect();
+    let top: Vec<Vec<f64>> = g.top_joints().iter().map(|p| (p / M_PER_MM).iter().copied().collect()).collect();
     d.set_item("bottom_joints_mm", PyArray2::from_vec2(py, &bottom)?)?;
     d.set_item("top_joints_mm", PyArray2::from_vec2(py, &top)?)?;
     d.set_item("rest_euler_xyz_rad", g.rest_pose().euler_xyz().to_vec())?;
-    d.set_item("rest_height_mm", g.rest_height() / MM)?;
+    d.set_item("rest_height_mm", g.rest_height() / M_PER_MM)?;
     d.set_item("k_tube_nm_per_rad", g.tube_stiffness())?;
     Ok(d)
 }
@@ -90,10 +71,10 @@ pub fn origami_final_shapes<'py>(py: Python<'py>, chirality: &str, preset: &str)
         d.set_item("soft", soft.0.to_vec())?;
         d.set_item("motion", format!("{:?}", soft.motion()).to_lowercase())?;
         d.set_item("end", format!("{end:?}"))?;
-        d.set_item("tendon_mm", sol.displacement / MM)?;
+        d.set_item("tendon_mm", sol.displacement / M_PER_MM)?;
         let m = &sol.modules[0];
         d.set_item("euler_xyz_rad", m.euler_xyz.to_vec())?;
-        d.set_item("d_mm", m.d.map(|v| v / MM).to_vec())?;
+        d.set_item("d_mm", m.d.map(|v| v / M_PER_MM).to_vec())?;
         out.append(d)?;
     }
     Ok(out)
@@ -122,15 +103,15 @@ pub fn origami_sweep<'py>(
     let traj = py
         .detach(|| {
             let mut s = CentralTendonSolver::try_new(modules, states, reconf_origami::central::DEFAULT_SOFT_STIFFNESS)?;
-            s.sweep(step_mm * MM, max_mm.map(|m| m * MM))
+            s.sweep(step_mm * M_PER_MM, max_mm.map(|m| m * M_PER_MM))
         })
         .map_err(errors::origami)?;
     let d = PyDict::new(py);
     d.set_item("end", format!("{:?}", traj.end))?;
-    d.set_item("tendon_mm", PyArray1::from_vec(py, traj.points.iter().map(|p| p.displacement / MM).collect()))?;
+    d.set_item("tendon_mm", PyArray1::from_vec(py, traj.points.iter().map(|p| p.displacement / M_PER_MM).collect()))?;
     d.set_item("energy_j", PyArray1::from_vec(py, traj.points.iter().map(|p| p.energy).collect()))?;
     let ee: Vec<Vec<f64>> =
-        traj.points.iter().map(|p| (p.end_pose().translation / MM).iter().copied().collect()).collect();
+        traj.points.iter().map(|p| (p.end_pose().translation / M_PER_MM).iter().copied().collect()).collect();
     d.set_item("end_effector_mm", PyArray2::from_vec2(py, &ee)?)?;
     let top: Vec<Vec<f64>> = traj.points.iter().map(|p| p.modules[p.modules.len() - 1].euler_xyz.to_vec()).collect();
     d.set_item("top_euler_xyz_rad", PyArray2::from_vec2(py, &top)?)?;
@@ -177,14 +158,14 @@ pub fn origami_solve_central<'py>(
     let sol = py
         .detach(|| {
             let mut s = CentralTendonSolver::try_with_stiffness(modules, states, k)?;
-            s.solve(tendon_mm * MM, None)
+            s.solve(tendon_mm * M_PER_MM, None)
         })
         .map_err(errors::origami)?;
     let out = PyDict::new(py);
     modules_into(py, &out, &sol.modules)?;
     out.set_item("energy_j", sol.energy)?;
     out.set_item("tension_n", sol.tension)?;
-    let achieved = if sol.blocked.is_some() { sol.displacement / MM } else { tendon_mm };
+    let achieved = if sol.blocked.is_some() { sol.displacement / M_PER_MM } else { tendon_mm };
     out.set_item("tendon_mm_achieved", achieved)?;
     out.set_item("blocked", sol.blocked.map(|b| b.as_str()))?;
     out.set_item("kkt_residual", sol.convergence.kkt_residual)?;
@@ -208,7 +189,7 @@ pub fn origami_enumerate<'py>(py: Python<'py>, chirality: Vec<String>, preset: &
             let mut nrm = Vec::new();
             for s in table.iter() {
                 states.push(s.states[..n].iter().map(|v| i64::from(*v)).collect::<Vec<_>>());
-                let p = s.pose.translation / MM;
+                let p = s.pose.translation / M_PER_MM;
                 pos.push(vec![p.x, p.y, p.z]);
                 let q = s.pose.normal();
                 nrm.push(vec![q.x, q.y, q.z]);
@@ -238,59 +219,35 @@ pub struct ThreeTendonChain {
     link_radius: f64,
 }
 
-fn triple(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<[f64; 3]>> {
-    match d.get_item(key)? {
-        None => Ok(None),
-        Some(v) => {
-            let v: Vec<f64> = v.extract()?;
-            match v.as_slice() {
-                [a, b, c] => Ok(Some([*a, *b, *c])),
-                _ => Err(errors::InvalidParameterError::new_err(format!("`{key}` needs 3 numbers"))),
-            }
-        }
-    }
+/// A stack file's `[[obstacles]]` entry given as a dict (`reconf_origami::stack::ObstacleEntry`:
+/// `{"kind": "plane", "point_mm": [..], "normal": [..]}`, `{"kind": "box", "centre_mm": [..],
+/// "half_extents_mm": [..], "euler_xyz_rad": [..]}` or `{"kind": "cylinder", "centre_mm": [..],
+/// "radius_mm": r, "half_height_mm": h, "euler_xyz_rad": [..]}`).
+fn obstacle(d: &Bound<'_, PyDict>) -> PyResult<Obstacle> {
+    let entry: ObstacleEntry = serde_json::from_value(json_value(d.as_any())?)
+        .map_err(|e| errors::InvalidParameterError::new_err(format!("obstacle: {e}")))?;
+    entry.to_obstacle().map_err(errors::origami)
 }
 
-/// `{"kind": "plane", "point_mm": [..], "normal": [..]}` or
-/// `{"kind": "box", "centre_mm": [..], "half_extents_mm": [..], "euler_xyz_rad": [..]}` or
-/// `{"kind": "cylinder", "centre_mm": [..], "radius_mm": r, "half_height_mm": h,
-/// "euler_xyz_rad": [..]}` (axis along z before the rotation).
-fn obstacle(d: &Bound<'_, PyDict>) -> PyResult<Obstacle> {
-    let kind: String = d
-        .get_item("kind")?
-        .ok_or_else(|| errors::InvalidParameterError::new_err("obstacle needs `kind`"))?
-        .extract()?;
-    let need = |key: &str| -> PyResult<[f64; 3]> {
-        triple(d, key)?
-            .ok_or_else(|| errors::InvalidParameterError::new_err(format!("obstacle `{kind}` needs `{key}`")))
-    };
-    let mm = |p: [f64; 3]| p.map(|v| v * MM);
-    match kind.as_str() {
-        "plane" => Ok(Obstacle::Plane { point: mm(need("point_mm")?), normal: need("normal")? }),
-        "box" => Ok(Obstacle::Cuboid {
-            centre: mm(need("centre_mm")?),
-            half_extents: mm(need("half_extents_mm")?),
-            euler_xyz: triple(d, "euler_xyz_rad")?.unwrap_or([0.0; 3]),
-        }),
-        "cylinder" => {
-            let scalar = |key: &str| -> PyResult<f64> {
-                d.get_item(key)?
-                    .ok_or_else(|| {
-                        errors::InvalidParameterError::new_err(format!("obstacle `cylinder` needs `{key}`"))
-                    })?
-                    .extract()
-            };
-            Ok(Obstacle::Cylinder {
-                centre: mm(need("centre_mm")?),
-                radius: scalar("radius_mm")? * MM,
-                half_height: scalar("half_height_mm")? * MM,
-                euler_xyz: triple(d, "euler_xyz_rad")?.unwrap_or([0.0; 3]),
-            })
-        }
-        other => Err(errors::InvalidParameterError::new_err(format!(
-            "obstacle kind must be 'plane', 'box' or 'cylinder', got {other:?}"
-        ))),
+/// A Python value (dict, str, bool, number, or a sequence such as a list, tuple or numpy
+/// array) as JSON, for serde.
+fn json_value(v: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    use serde_json::Value;
+    if let Ok(d) = v.cast::<PyDict>() {
+        let entries = d.iter().map(|(k, x)| Ok((k.extract::<String>()?, json_value(&x)?)));
+        return Ok(Value::Object(entries.collect::<PyResult<_>>()?));
     }
+    if v.is_instance_of::<PyBool>() {
+        return Ok(Value::Bool(v.extract()?));
+    }
+    if let Ok(text) = v.extract::<String>() {
+        return Ok(Value::String(text));
+    }
+    if let Ok(x) = v.extract::<f64>() {
+        return Ok(serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number));
+    }
+    let items: Vec<Bound<'_, PyAny>> = v.extract()?;
+    Ok(Value::Array(items.iter().map(json_value).collect::<PyResult<_>>()?))
 }
 
 #[pymethods]
@@ -299,7 +256,7 @@ impl ThreeTendonChain {
     /// `obstacles`: dicts as in the stack file's `[[obstacles]]` (mm); every solve then
     /// reports `collision` and `min_obstacle_distance_mm`.
     #[new]
-    #[pyo3(signature = (chirality, k_tube_nm_per_rad=None, preset="table21", obstacles=None, link_radius_mm=DEFAULT_LINK_RADIUS / MM))]
+    #[pyo3(signature = (chirality, k_tube_nm_per_rad=None, preset="table21", obstacles=None, link_radius_mm=DEFAULT_LINK_RADIUS / M_PER_MM))]
     fn new(
         chirality: Vec<String>,
         k_tube_nm_per_rad: Option<f64>,
@@ -319,7 +276,7 @@ impl ThreeTendonChain {
             last_stiffness: Vec::new(),
             has_last: false,
             obstacles,
-            link_radius: link_radius_mm * MM,
+            link_radius: link_radius_mm * M_PER_MM,
         })
     }
 
@@ -332,7 +289,7 @@ impl ThreeTendonChain {
     /// Largest displacement of each tendon, mm.
     #[getter]
     fn reach_mm(&self) -> Vec<f64> {
-        self.solver.reach().map(|r| r / MM).to_vec()
+        self.solver.reach().map(|r| r / M_PER_MM).to_vec()
     }
 
     /// Forgets the warm start.
@@ -355,14 +312,17 @@ impl ThreeTendonChain {
         seed: u64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let options = reconf_origami::ReachOptions { fixed_stiffness, starts, seed, ..Default::default() };
-        let goal = goal_mm.map(|g| g * MM);
+        let goal = goal_mm.map(|g| g * M_PER_MM);
         let solver = &mut self.solver;
         let design = py.detach(|| solver.closest_reach(goal, &options)).map_err(errors::origami)?;
         let d = PyDict::new(py);
         d.set_item("stiffness", PyArray1::from_vec(py, design.stiffness.clone()))?;
-        d.set_item("tendon_mm", PyArray1::from_vec(py, design.displacements.map(|v| v / MM).to_vec()))?;
-        d.set_item("end_effector_mm", PyArray1::from_vec(py, design.solution.end_effector.map(|v| v / MM).to_vec()))?;
-        d.set_item("error_mm", design.error / MM)?;
+        d.set_item("tendon_mm", PyArray1::from_vec(py, design.displacements.map(|v| v / M_PER_MM).to_vec()))?;
+        d.set_item(
+            "end_effector_mm",
+            PyArray1::from_vec(py, design.solution.end_effector.map(|v| v / M_PER_MM).to_vec()),
+        )?;
+        d.set_item("error_mm", design.error / M_PER_MM)?;
         d.set_item("iterations", design.iterations)?;
         self.last_stiffness.clone_from(&design.stiffness);
         self.last = design.solution;
@@ -410,21 +370,21 @@ impl ThreeTendonChain {
         let options = DesignOptions {
             obstacles: self.obstacles.clone(),
             link_radius: self.link_radius,
-            clearance_margin: clearance_mm * MM,
+            clearance_margin: clearance_mm * M_PER_MM,
             max_tension: max_tension_n,
             objective,
             fixed_stiffness,
             starts,
             seed,
-            tolerance: tolerance_mm * MM,
+            tolerance: tolerance_mm * M_PER_MM,
             path_waypoints: path,
             ..DesignOptions::default()
         };
-        let goal = goal_mm.map(|g| g * MM);
+        let goal = goal_mm.map(|g| g * M_PER_MM);
         let solver = &mut self.solver;
         let r = py.detach(|| solver.design_reach(goal, &options)).map_err(errors::origami)?;
         let d = PyDict::new(py);
-        let mm3 = |v: &[f64; 3]| v.map(|x| x / MM).to_vec();
+        let mm3 = |v: &[f64; 3]| v.map(|x| x / M_PER_MM).to_vec();
         d.set_item("stiffness", PyArray1::from_vec(py, r.stiffness.clone()))?;
         d.set_item("tendon_mm", PyArray1::from_vec(py, mm3(&r.displacements)))?;
         let path: Vec<Vec<f64>> = r.path.iter().map(mm3).collect();
@@ -432,8 +392,8 @@ impl ThreeTendonChain {
         let track: Vec<Vec<f64>> = r.path_track.iter().map(mm3).collect();
         d.set_item("path_track_mm", PyArray1::from_vec(py, track.concat()).reshape([track.len(), 3])?)?;
         d.set_item("end_effector_mm", PyArray1::from_vec(py, mm3(&r.solution.end_effector)))?;
-        d.set_item("error_mm", r.error / MM)?;
-        d.set_item("min_clearance_mm", r.min_clearance.min(r.path_min_clearance) / MM)?;
+        d.set_item("error_mm", r.error / M_PER_MM)?;
+        d.set_item("min_clearance_mm", r.min_clearance.min(r.path_min_clearance) / M_PER_MM)?;
         d.set_item("max_tension_n", r.max_tension)?;
         d.set_item("tensions_n", r.solution.tensions.to_vec())?;
         d.set_item("energy_j", r.solution.energy)?;
@@ -465,8 +425,8 @@ impl ThreeTendonChain {
                 .enumerate()
                 .map(|(k, v)| {
                     let per_mm = k % np >= 3 * n;
-                    let out = if length { v / MM } else { *v };
-                    if per_mm { out * MM } else { out }
+                    let out = if length { v / M_PER_MM } else { *v };
+                    if per_mm { out * M_PER_MM } else { out }
                 })
                 .collect()
         };
@@ -513,7 +473,7 @@ impl ThreeTendonChain {
         if d.len() != 3 {
             return Err(errors::InvalidParameterError::new_err(format!("tendon_mm needs 3 entries, got {}", d.len())));
         }
-        let d = [d[0] * MM, d[1] * MM, d[2] * MM];
+        let d = [d[0] * M_PER_MM, d[1] * M_PER_MM, d[2] * M_PER_MM];
         let warm = warm && self.has_last;
         self.has_last = false;
         self.solver.solve_into(&s, d, warm, method, &mut self.last).map_err(errors::origami)?;
@@ -525,7 +485,7 @@ impl ThreeTendonChain {
         out.set_item("energy_j", sol.energy)?;
         out.set_item("slack", sol.slack.to_vec())?;
         out.set_item("tensions_n", PyArray1::from_vec(py, sol.tensions.to_vec()))?;
-        out.set_item("tendon_mm_achieved", PyArray1::from_vec(py, sol.achieved.map(|d| d / MM).to_vec()))?;
+        out.set_item("tendon_mm_achieved", PyArray1::from_vec(py, sol.achieved.map(|d| d / M_PER_MM).to_vec()))?;
         out.set_item("blocked", sol.blocked.map(|b| b.map(|b| b.as_str())).to_vec())?;
         out.set_item("snap", sol.snap)?;
         out.set_item("iterations", sol.convergence.iterations)?;
@@ -543,7 +503,7 @@ impl ThreeTendonChain {
                 .map_err(errors::origami)?;
             let min = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
             out.set_item("collision", min <= 0.0)?;
-            out.set_item("min_obstacle_distance_mm", min / MM)?;
+            out.set_item("min_obstacle_distance_mm", min / M_PER_MM)?;
         }
         Ok(out)
     }

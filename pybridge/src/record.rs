@@ -3,21 +3,17 @@
 
 use std::collections::BTreeMap;
 
-use pyo3::exceptions::{PyOSError, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use reconf_envs::TaskKind;
 use reconf_record::foxglove::Level;
-use reconf_record::{Compression, EnvStepRecord, RecordError, RecorderOptions, RunInfo, RunRecorder};
+use reconf_record::{Compression, EnvStepRecord, RecorderOptions, RunInfo, RunRecorder};
 
 use crate::envs::EnvCore;
 use crate::errors;
 
-fn rec_err(e: RecordError) -> PyErr {
-    match e {
-        RecordError::Invalid(_) | RecordError::Format(_) => errors::InvalidParameterError::new_err(e.to_string()),
-        RecordError::Finished => PyRuntimeError::new_err(e.to_string()),
-        other => PyOSError::new_err(other.to_string()),
-    }
+fn closed() -> PyErr {
+    errors::StateError::new_err("the recording is closed")
 }
 
 /// Records an environment (one `EnvCore`) to `path`: every reset and step, with the scene,
@@ -31,7 +27,7 @@ pub struct McapRecorder {
 
 impl McapRecorder {
     fn rec(&mut self) -> PyResult<&mut RunRecorder> {
-        self.rec.as_mut().ok_or_else(|| PyRuntimeError::new_err("the recording is closed"))
+        self.rec.as_mut().ok_or_else(closed)
     }
 }
 
@@ -46,13 +42,18 @@ impl McapRecorder {
         source: &str,
         metadata: Option<BTreeMap<String, String>>,
     ) -> PyResult<Self> {
+        if core.env.kind() == TaskKind::Locomotion {
+            return Err(errors::InvalidParameterError::new_err(
+                "RecordMcap records the reach environments: the quadruped records itself (env.start_recording)",
+            ));
+        }
         let options = RecorderOptions {
-            compression: Compression::parse(compression).map_err(rec_err)?,
+            compression: Compression::parse(compression).map_err(errors::record)?,
             ..RecorderOptions::default()
         };
         let view = core.env.view();
         let info = RunInfo { source: source.to_string(), metadata: metadata.unwrap_or_default(), stack_file: None };
-        let rec = RunRecorder::create(path, options, view.modules, false, true, &info).map_err(rec_err)?;
+        let rec = RunRecorder::create(path, options, view.modules, false, true, &info).map_err(errors::record)?;
         Ok(Self { rec: Some(rec), term_names: core.env.term_names().to_vec() })
     }
 
@@ -62,19 +63,19 @@ impl McapRecorder {
         let radius = env.success_radius_m();
         let stiffness = env.stiffness().to_vec();
         let view = env.view();
-        self.rec()?.record_env_reset(&view, &stiffness, radius).map_err(rec_err)
+        self.rec()?.record_env_reset(&view, &stiffness, radius).map_err(errors::record)
     }
 
     /// Records the last step (call after `step`).
     fn step(&mut self, core: PyRef<'_, EnvCore>) -> PyResult<()> {
         let Some((r, action)) = &core.last else {
-            return Err(PyRuntimeError::new_err("no step to record: call it after env.step"));
+            return Err(errors::StateError::new_err("no step to record: call it after env.step"));
         };
         let Self { rec, term_names } = self;
-        let rec = rec.as_mut().ok_or_else(|| PyRuntimeError::new_err("the recording is closed"))?;
+        let rec = rec.as_mut().ok_or_else(closed)?;
         let terms = &r.terms[..term_names.len()];
         let record = EnvStepRecord {
-            action,
+            action: &action[..core.env.action_len()],
             reward: r.reward,
             terms: (term_names, terms),
             terminated: r.terminated,
@@ -85,7 +86,7 @@ impl McapRecorder {
             error: r.error.as_deref(),
         };
         let view = core.env.view();
-        rec.record_env_step(&view, &record).map_err(rec_err)
+        rec.record_env_step(&view, &record).map_err(errors::record)
     }
 
     /// A note (`level`: debug, info, warning, error) at the current episode time.
@@ -102,14 +103,14 @@ impl McapRecorder {
             }
         };
         let t = core.env.view().time_s;
-        self.rec()?.log_episode(t, level, "env", message).map_err(rec_err)
+        self.rec()?.log_episode(t, level, "env", message).map_err(errors::record)
     }
 
     /// Writes the summary and the index; returns `{"path", "messages", "bytes"}`.
     fn close<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         if let Some(rec) = self.rec.take() {
-            let s = rec.finish().map_err(rec_err)?;
+            let s = rec.finish().map_err(errors::record)?;
             d.set_item("path", s.path.display().to_string())?;
             d.set_item("messages", s.messages)?;
             d.set_item("bytes", s.bytes)?;

@@ -150,6 +150,9 @@ def test_stubs_match_the_native_module():
     import pathlib
 
     stub = pathlib.Path(reconf.__file__).with_name("_native.pyi").read_text()
-    declared = {n.name for n in ast.parse(stub).body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    body = ast.parse(stub).body
+    declared = {n.name for n in body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    constants = [n.target.id for n in body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)]
+    declared |= {name for name in constants if not name.startswith("_")}
     exported = {name for name in dir(reconf._native) if not name.startswith("_")}
     assert declared == exported

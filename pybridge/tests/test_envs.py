@@ -1,5 +1,6 @@
 """The Gymnasium environments: the checkers, the spaces and tables, reward terms, termination,
-seeding, the vector environment against single environments, options and pickling."""
+seeding, the vector environments (reach and locomotion) against single environments, options,
+pickling and the errors the cores raise."""
 
 import pickle
 
@@ -9,7 +10,17 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import reconf
-from reconf.envs import KINEMATIC_ID, PHYSICS_ID, OrigamiReachKinematicEnv, OrigamiReachPhysicsEnv, ReconfVectorEnv
+from reconf.constants import DESIGN_STIFFNESS_RANGE
+from reconf.envs import (
+    KINEMATIC_ID,
+    PHYSICS_ID,
+    QUADRUPED_ID,
+    OrigamiReachKinematicEnv,
+    OrigamiReachPhysicsEnv,
+    QuadrupedLocomotionEnv,
+    RecordMcap,
+    ReconfVectorEnv,
+)
 
 IDS = [KINEMATIC_ID, PHYSICS_ID]
 
@@ -75,7 +86,8 @@ def test_design_per_episode_is_in_the_observation():
     env.set_design(np.full(6, 1.5), np.full(6, 0.3))
     obs, info = env.reset(seed=2)
     assert not np.allclose(info["stiffness"], 1.5)
-    assert np.all((info["stiffness"] >= 0.4) & (info["stiffness"] <= 2.5))
+    lo, hi = DESIGN_STIFFNESS_RANGE
+    assert np.all((info["stiffness"] >= lo) & (info["stiffness"] <= hi))
     obs2, info2 = env.reset(seed=2)
     assert np.array_equal(obs, obs2) and np.array_equal(info["stiffness"], info2["stiffness"])
 
@@ -110,6 +122,36 @@ def test_a_blocked_collision_keeps_the_arm_where_it_was():
     assert trunc and hits > 0
 
 
+def _vector_and_singles_agree(vec, singles, design, seed, steps, action_seed, on_step=None, on_end=None):
+    """Steps a vector env and single envs with the same design, seeds and actions, checking
+    every step and every episode end alike; returns the reset observations and the ends."""
+    vec.unwrapped.set_design(*design)
+    for e in singles:
+        e.set_design(*design)
+    first, _ = vec.reset(seed=seed)
+    assert np.array_equal(first, np.array([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]))
+    rng = np.random.default_rng(action_seed)
+    ends = 0
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, (len(singles), vec.single_action_space.shape[0])).astype(np.float32)
+        vobs, vr, vterm, vtrunc, vinfo = vec.step(a)
+        for i, e in enumerate(singles):
+            o, r, term, trunc, info = e.step(a[i])
+            assert r == vr[i] and term == vterm[i] and trunc == vtrunc[i]
+            if on_step is not None:
+                on_step(e, i, info, vinfo)
+            if term or trunc:
+                ends += 1
+                assert vinfo["_final_obs"][i]
+                assert np.array_equal(vinfo["final_obs"][i], o)
+                assert vinfo["episode"]["r"][i] == pytest.approx(info["episode_record"]["r"])
+                if on_end is not None:
+                    on_end(i, info, vinfo)
+                o, _ = e.reset()
+            assert np.array_equal(vobs[i], o)
+    return first, ends
+
+
 def test_vector_env_agrees_with_single_envs_step_for_step():
     n, seed = 3, 11
     kw = {"goal_radius_mm": 6.0, "max_steps": 15}
@@ -117,27 +159,7 @@ def test_vector_env_agrees_with_single_envs_step_for_step():
     assert isinstance(vec, ReconfVectorEnv)
     singles = [gym.make(KINEMATIC_ID, **kw).unwrapped for _ in range(n)]
     design = (np.full(15, 1.2), np.full(15, 0.3))
-    vec.unwrapped.set_design(*design)
-    for e in singles:
-        e.set_design(*design)
-    vobs, _ = vec.reset(seed=seed)
-    sobs = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
-    assert np.array_equal(vobs, np.array(sobs))
-    rng = np.random.default_rng(0)
-    ends = 0
-    for _ in range(40):
-        a = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
-        vobs, vr, vterm, vtrunc, vinfo = vec.step(a)
-        for i, e in enumerate(singles):
-            o, r, term, trunc, info = e.step(a[i])
-            assert r == vr[i] and term == vterm[i] and trunc == vtrunc[i]
-            if term or trunc:
-                ends += 1
-                assert vinfo["_final_obs"][i]
-                assert np.array_equal(vinfo["final_obs"][i], o)
-                assert vinfo["episode"]["r"][i] == pytest.approx(info["episode_record"]["r"])
-                o, _ = e.reset()
-            assert np.array_equal(vobs[i], o)
+    _, ends = _vector_and_singles_agree(vec, singles, design, seed, steps=40, action_seed=0)
     assert ends >= 2 * n
 
 
@@ -202,3 +224,71 @@ def test_unseeded_resets_continue_the_seeded_stream():
         runs.append((first, second))
         assert not np.array_equal(first, second)
     assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
+
+
+def test_locomotion_vector_env_agrees_with_single_envs_step_for_step():
+    n, seed, kw = 2, 21, {"max_steps": 3}
+    vec = gym.make_vec(QUADRUPED_ID, num_envs=n, **kw)
+    assert isinstance(vec, ReconfVectorEnv) and vec.single_action_space.shape == (4,)
+    singles = [QuadrupedLocomotionEnv(**kw) for _ in range(n)]
+    lo, hi = singles[0].design_bounds.T
+    design = (singles[0].hand_walk_design, 0.2 * (hi - lo))
+
+    def on_step(e, i, info, vinfo):
+        assert info["forward_mm"] == vinfo["forward_mm"][i] and info["fallen"] == vinfo["fallen"][i]
+        for t in e.term_names:
+            assert info[f"reward_{t}"] == vinfo[f"reward_{t}"][i]
+
+    def on_end(i, info, vinfo):
+        record = info["episode_record"]
+        assert vinfo["episode"]["l"][i] == record["l"]
+        assert np.array_equal(vinfo["episode"]["design"][i], record["design"])
+        assert np.array_equal(vinfo["episode"]["design_raw"][i], info["design_raw"])
+        assert info["is_success"] == vinfo["episode"]["is_success"][i]
+
+    first, ends = _vector_and_singles_agree(vec, singles, design, seed, steps=5, action_seed=1, on_step=on_step,
+                                            on_end=on_end)
+    assert not np.array_equal(first[0][-7:], first[1][-7:]), "each environment draws its own design"
+    assert ends == n
+    vec.close()
+
+
+def test_locomotion_sb3_vec_env_reports_what_the_co_optimisation_reads():
+    pytest.importorskip("stable_baselines3")
+    from reconf.envs.sb3 import make_sb3_vec_env
+
+    sb = make_sb3_vec_env(QUADRUPED_ID, 1, max_steps=2)
+    sb.seed(3)
+    sb.reset()
+    for _ in range(2):
+        _, _, done, infos = sb.step(np.zeros((1, 4), dtype=np.float32))
+    info = infos[0]
+    assert done[0] and info["TimeLimit.truncated"] and info["is_success"]
+    assert info["episode"]["l"] == 2 and info["design_raw"].shape == (7,) and np.all(info["goal_mm"] == 0)
+    assert sb.env_method("design")[0]["mean"].shape == (7,)
+
+
+def test_rust_errors_reach_python_as_reconf_errors():
+    assert issubclass(reconf.SimulationError, reconf.ReconfError) and issubclass(reconf.SimulationError, RuntimeError)
+    assert issubclass(reconf.StateError, reconf.ReconfError) and issubclass(reconf.StateError, RuntimeError)
+    assert issubclass(reconf.RecordingError, reconf.ReconfError) and issubclass(reconf.RecordingError, OSError)
+    # The robot refuses its settings (RobotError::Invalid) as a bad parameter.
+    with pytest.raises(reconf.InvalidParameterError, match="max_steps"):
+        QuadrupedLocomotionEnv(max_steps=0)
+    with pytest.raises(reconf.InvalidParameterError, match="fall_tilt_deg"):
+        QuadrupedLocomotionEnv(fall_tilt_deg=95.0)
+    with pytest.raises(reconf.InvalidParameterError):
+        QuadrupedLocomotionEnv(robot_toml="[legs]\nsoft_stiffness_nm_per_rad = 9\n")
+    env = QuadrupedLocomotionEnv(max_steps=2)
+    with pytest.raises(reconf.StateError, match="reset"):
+        env.step(np.zeros(4))
+    with pytest.raises(reconf.InvalidParameterError, match="no goal"):
+        env.reset(options={"goal_mm": [0, 0, 1]})
+    with pytest.raises(reconf.InvalidParameterError, match="no goal"):
+        env.set_design(env.hand_walk_design, np.zeros(7), np.ones((7, 3)))
+    # The quadruped records itself; RecordMcap records the reach environments.
+    with pytest.raises(reconf.InvalidParameterError, match="start_recording"):
+        RecordMcap(env, "never.mcap")
+    with pytest.raises(reconf.InvalidParameterError, match="robot"):
+        gym.make(KINEMATIC_ID).unwrapped._core.pose()
+

@@ -4,13 +4,14 @@ saves and compares itself with the hand gait (the latter needs the ``train`` ext
 
 import json
 import pickle
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import reconf
-from reconf.coopt import DesignDistribution
+from reconf.training.design import DesignDistribution
 from reconf.envs import QUADRUPED_ID, QuadrupedLocomotionEnv
 
 SHORT = {"max_steps": 12}
@@ -33,7 +34,7 @@ def test_sb3_check_env_passes():
 
 
 def test_the_hand_gait_walks_and_every_term_is_reported(env):
-    from reconf.quadruped import evaluate_gait
+    from reconf.training.quadruped import evaluate_gait
 
     long = QuadrupedLocomotionEnv(max_steps=36)
     r = evaluate_gait(long, long.hand_walk_design)
@@ -95,12 +96,12 @@ def test_per_entry_bounds_of_the_design_distribution():
 
 def test_coopt_ppo_trains_saves_and_compares_with_the_hand_gait(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from reconf.quadruped import train
+    from reconf.training.quadruped import train
 
     r = train(256, str(tmp_path), design="coopt", num_envs=1, n_steps=64, batch_size=64, progress=False,
               env_kwargs={"max_steps": 16})
-    for name in ("policy.zip", "vecnormalize.pkl", "design.json", "results.json", "gaits.svg", "progress.csv",
-                 "learned.mcap", "hand.mcap", "training.svg"):
+    for name in ("model.zip", "vecnormalize.pkl", "design.json", "result.json", "gaits.svg", "progress.csv",
+                 "learned.mcap", "hand.mcap", "training.svg", "settings.json", "curve.csv"):
         assert (tmp_path / name).exists(), name
     design = json.loads((tmp_path / "design.json").read_text())
     assert len(design["mean"]) == 7 and len(design["bounds"][0]) == 7
@@ -109,7 +110,7 @@ def test_coopt_ppo_trains_saves_and_compares_with_the_hand_gait(tmp_path):
 
 
 def test_design_starts_named_on_the_command_line(env):
-    from reconf.quadruped import design_distribution
+    from reconf.training.quadruped import design_distribution
 
     lo, hi = env.design_bounds[:, 0], env.design_bounds[:, 1]
     hand = design_distribution("coopt-hand", env)
@@ -120,3 +121,63 @@ def test_design_starts_named_on_the_command_line(env):
     assert design_distribution("hand", env) is None and design_distribution("fixed:1,2", env) is None
     with pytest.raises(ValueError, match="unknown design"):
         design_distribution("cooptt", env)
+
+
+def test_a_killed_quadruped_run_resumes_from_its_checkpoint(tmp_path):
+    # Checkpoints every 64 steps; killed after the first (no end files), the run goes on from it
+    # with its settings, curves and clock, in the run-folder format reconf-train writes.
+    pytest.importorskip("stable_baselines3")
+    from reconf.training.cli import quadruped_main
+    from reconf.training.quadruped import train
+
+    run, more = tmp_path / "run", tmp_path / "more"
+    train(128, str(run), design="coopt", num_envs=1, n_steps=64, batch_size=64, progress=False,
+          env_kwargs={"max_steps": 8}, checkpoint_every=64)
+    ck = run / "checkpoints"
+    assert {p.name for p in ck.iterdir()} >= {"ppo_64_steps.zip", "ppo_vecnormalize_64_steps.pkl",
+                                               "ppo_design_64_steps.json"}
+    for f in (run / "model.zip", run / "vecnormalize.pkl", run / "result.json", ck / "ppo_128_steps.zip"):
+        f.unlink()
+    assert quadruped_main(["--steps", "64", "--resume", str(run), "--out", str(more), "--no-progress"]) == 0
+    settings = json.loads((more / "settings.json").read_text())
+    assert settings["resumed_from"] == {"run": str(run), "from": "checkpoints/ppo_64_steps.zip",
+                                        "design": "checkpoints/ppo_design_64_steps.json", "steps": 64}
+    assert settings["steps"] == 128 and settings["env_kwargs"] == {"max_steps": 8}
+    assert settings["ppo"]["n_steps"] == 64 and settings["ppo"]["batch_size"] == 64
+    steps = [float(r.split(",")[0]) for r in (more / "curve.csv").read_text().splitlines()[1:]]
+    assert steps == [64.0, 128.0]
+    result = json.loads((more / "result.json").read_text())
+    assert result["train_steps"] == 128 and result["total_train_wall_s"] > result["train_wall_s"] > 0
+    assert (more / "model.zip").exists() and not (more / "policy.zip").exists()
+
+
+def test_a_quadruped_run_folder_with_the_old_names_still_loads(tmp_path):
+    # Older runs wrote policy.zip and results.json (wall_s, no train_wall_s) and no n_epochs.
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from reconf.training.ppo import PpoSettings, Request, Session
+    from reconf.training.run import ResumePoint, read_result
+
+    old = tmp_path / "old"
+    old.mkdir()
+    env = QuadrupedLocomotionEnv(max_steps=8)
+    PPO("MlpPolicy", env, n_steps=8, batch_size=8, device="cpu").save(old / "policy.zip")
+    (old / "vecnormalize.pkl").write_bytes(b"")
+    (old / "design.json").write_text(json.dumps(DesignDistribution.held(env.hand_walk_design).to_json()))
+    settings = {"env_id": QUADRUPED_ID, "env_kwargs": {"max_steps": 8}, "design": "coopt", "steps": 8, "seed": 0,
+                "num_envs": 1, "ppo": {"lr": [2.5e-4, 0.0], "ent_coef": [0.02, 0.001], "n_steps": 8, "batch_size": 8,
+                                       "gamma": 0.99, "net_arch": [64, 64], "activation": "ReLU"}}
+    (old / "settings.json").write_text(json.dumps(settings))
+    (old / "results.json").write_text(json.dumps({"steps": 8, "wall_s": 12.5}))
+    point = ResumePoint(old)
+    assert point.describe() == {"run": str(old), "from": "policy.zip", "design": "design.json"}
+    assert point.earlier_wall_s() == 12.5 and read_result(old)["steps"] == 8
+    session = Session.resolve(Request(QUADRUPED_ID, 8, 0, "coopt", tmp_path / "new", 2), old, None)
+    assert session.request.ppo == PpoSettings(n_steps=8, batch_size=8) and session.request.num_envs == 1
+    assert PPO.load(point.model, device="cpu").observation_space == env.observation_space
+    # The kept quadruped runs of the docs read the same way (they keep no policy).
+    for run in sorted((Path(__file__).parents[2] / "docs" / "rl-runs").glob("quad_*")):
+        saved = json.loads((run / "settings.json").read_text())
+        assert saved["env_id"] == QUADRUPED_ID and read_result(run)["learned"]["speed_mm_s"] > 0
+        assert PpoSettings.from_json(saved["ppo"]).n_epochs == 10

@@ -3,11 +3,12 @@ PPO + co-optimisation run through ``reconf-train`` and its evaluation, and a two
 sweep (needs the ``train`` extra, which the test command installs)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from reconf.coopt import DesignDistribution
+from reconf.training.design import DesignDistribution
 
 
 def test_score_function_update_moves_the_design_towards_higher_returns():
@@ -38,7 +39,7 @@ def test_goal_conditioned_update_learns_the_goal_dependence():
 
 def test_ppo_with_coopt_trains_saves_and_evaluates(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from reconf.train import eval_main, main
+    from reconf.training.cli import eval_main, main
 
     out = tmp_path / "run"
     rc = main(["reconf/OrigamiReachPhysics-v0", "--steps", "3000", "--num-envs", "4", "--n-steps", "128",
@@ -68,7 +69,7 @@ def test_ppo_with_coopt_trains_saves_and_evaluates(tmp_path):
 
 def test_fixed_design_kinematic_run(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from reconf.train import main
+    from reconf.training.cli import main
 
     out = tmp_path / "fixed"
     assert main(["reconf/OrigamiReachKinematic-v0", "--steps", "2048", "--num-envs", "4", "--n-steps", "128",
@@ -81,7 +82,7 @@ def test_fixed_design_kinematic_run(tmp_path):
 
 def test_two_trial_ray_sweep(tmp_path):
     pytest.importorskip("ray.tune")
-    from reconf.train import sweep
+    from reconf.training.sweep import sweep
 
     rows = sweep("reconf/OrigamiReachPhysics-v0", [1, 2], ["coopt"], steps=1024, out=str(tmp_path / "sweep"),
                  address=None, cpus_per_trial=1, env_kwargs={"max_steps": 30}, num_envs=2)
@@ -93,7 +94,7 @@ def test_two_trial_ray_sweep(tmp_path):
 def test_curve_rows_are_on_disk_as_they_come(tmp_path):
     # A training killed part-way (SIGKILL, a machine shut down) keeps its curves up to the last
     # row: each row is flushed when it is added, not when the run ends.
-    from reconf.train import CurveFile
+    from reconf.training.run import CurveFile
 
     path = tmp_path / "eval_curve.csv"
     curve = CurveFile(path, ["steps", "final_error_mm"])
@@ -110,7 +111,7 @@ SMALL_RUN = ["--num-envs", "4", "--n-steps", "64", "--batch-size", "128", "--no-
 
 
 def small_coopt_run(out, steps: int, common: list[str]) -> int:
-    from reconf.train import main
+    from reconf.training.cli import main
 
     return main(["reconf/OrigamiReachKinematic-v0", "--steps", str(steps), "--design", "coopt", "--env", "max_steps=30",
                  "--out", str(out), *common])
@@ -118,7 +119,7 @@ def small_coopt_run(out, steps: int, common: list[str]) -> int:
 
 def test_a_run_resumes_where_it_stopped(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from reconf.train import main
+    from reconf.training.cli import main
 
     first, second = tmp_path / "first", tmp_path / "second"
     common = [*SMALL_RUN, "--eval-every", "1000"]
@@ -159,7 +160,8 @@ def test_a_run_starts_from_another_for_a_curriculum(tmp_path):
     import torch
     from stable_baselines3 import PPO
 
-    from reconf.train import main, train
+    from reconf.training.cli import main
+    from reconf.training.reach import train
 
     first, second = tmp_path / "one_wall", tmp_path / "two_walls"
     common = [*SMALL_RUN, "--eval-every", "0"]
@@ -203,7 +205,7 @@ def test_a_run_starts_from_another_for_a_curriculum(tmp_path):
 
 def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from reconf.train import main
+    from reconf.training.cli import main
 
     run, more = tmp_path / "run", tmp_path / "more"
     common = [*SMALL_RUN, "--eval-every", "512", "--checkpoint-every", "1024"]
@@ -234,3 +236,82 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
     (ck / "ppo_best.zip").write_bytes(b"")
     with pytest.raises(SystemExit, match="not a checkpoint"):
         main(["reconf/OrigamiReachKinematic-v0", "--resume", str(ck / "ppo_best.zip"), "--out", str(tmp_path / "z")])
+
+
+KINEMATIC, QUADRUPED = "reconf/OrigamiReachKinematic-v0", "reconf/QuadrupedLocomotion-v0"
+DOCS_RUNS = Path(__file__).parents[2] / "docs" / "rl-runs"
+
+
+def fake_run(folder, env_id):
+    """A run folder's files (empty: the refusals come before anything is loaded)."""
+    folder.mkdir()
+    (folder / "settings.json").write_text(json.dumps({"env_id": env_id, "design": "coopt"}))
+    for name in ("model.zip", "vecnormalize.pkl", "design.json"):
+        (folder / name).write_bytes(b"")
+    return folder
+
+
+@pytest.mark.parametrize("prog", ["reconf-train", "reconf-train-quadruped"])
+def test_both_trainers_refuse_bad_input_alike(prog, tmp_path, capsys):
+    # Same checks, same message, same exit status (2: invalid input), nothing written.
+    pytest.importorskip("stable_baselines3")
+    from reconf.training import cli
+
+    if prog == "reconf-train":
+        env_id, other = KINEMATIC, QUADRUPED
+
+        def run(args):
+            return cli.main([KINEMATIC, *args])
+    else:
+        env_id, other, run = QUADRUPED, KINEMATIC, cli.quadruped_main
+    new = str(tmp_path / "new")
+    foreign = str(fake_run(tmp_path / "foreign", other))
+    cases = [
+        (["--steps", "-3", "--out", new], "argument --steps: must be >= 0, got -3"),
+        (["--num-envs", "0", "--out", new], "argument --num-envs: must be >= 1, got 0"),
+        (["--resume", str(tmp_path / "nothing"), "--out", new], "not a reconf-train output folder"),
+        (["--resume", foreign, "--out", new], f"that run trained {other}, not {env_id}"),
+        (["--resume", foreign, "--design", "coopt", "--out", new], "--resume takes the environment keywords"),
+        (["--resume", foreign, "--init-from", foreign, "--out", new], "give one of them"),
+        (["--design", "cooptt", "--out", new], "--design must be coopt"),
+    ]
+    for args, message in cases:
+        with pytest.raises(SystemExit) as refused:
+            run(args)
+        err = capsys.readouterr().err
+        assert refused.value.code == 2 and f"{prog}: error: " in err and message in err, (args, err)
+    assert not (tmp_path / "new").exists()
+
+
+def test_reconf_train_help_names_the_sweep_and_the_quadruped_trainer(capsys):
+    from reconf.training.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert done.value.code == 0 and "sweep ENV_ID" in out and "reconf-train-quadruped" in out
+
+
+def test_the_kept_runs_still_load(tmp_path, capsys):
+    # docs/rl-runs: every folder's settings and design read back; the one with its policy
+    # replays with reconf-eval and starts a resumed run and a curriculum stage.
+    pytest.importorskip("stable_baselines3")
+    from reconf.training.cli import eval_main
+    from reconf.training.ppo import PpoSettings
+    from reconf.training.reach import train
+
+    for run in sorted(DOCS_RUNS.iterdir()):
+        PpoSettings.from_json(json.loads((run / "settings.json").read_text())["ppo"])
+        if (run / "design.json").exists():
+            DesignDistribution.from_json(json.loads((run / "design.json").read_text()))
+    kept = DOCS_RUNS / "kin1_coopt_2m_fast"
+    assert eval_main([str(kept), "--episodes", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 1
+    for flag, key in (("resume", "resumed_from"), ("init_from", "initialised_from")):
+        train(KINEMATIC, 0, 1, "coopt", tmp_path / flag, num_envs=2, eval_every=0, eval_episodes=1, progress=False,
+              **{flag: kept})
+        assert json.loads((tmp_path / flag / "settings.json").read_text())[key]["from"] == "model.zip"
+    # Without their policy the others are refused by name, not with a traceback.
+    for run in (DOCS_RUNS / "kin1_coopt", DOCS_RUNS / "quad_straight_coopt_hand"):
+        with pytest.raises(SystemExit, match="not a reconf-train output folder"):
+            eval_main([str(run)])

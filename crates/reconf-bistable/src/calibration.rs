@@ -13,7 +13,7 @@ use crate::forward::{Class, solve_unboxed};
 use crate::landscape::EnergyLandscape;
 use crate::params::{BistableModule, Tuning};
 use crate::phase::symmetric_threshold_lc;
-use crate::units::{N_PER_M_PER_MJ_PER_MM2, deg_to_rad, mj_to_j, mm_to_m};
+use crate::units::{N_PER_M_PER_MJ_PER_MM2, deg_to_rad, j_to_mj, m_to_mm, mj_to_j, mm_to_m, rad_to_deg};
 
 pub use crate::params::{THESIS_FORWARD_L_E_MM, THESIS_FORWARD_L_IN_MM};
 
@@ -53,12 +53,12 @@ impl Param {
     /// Value in file units.
     pub fn get(self, m: &BistableModule) -> f64 {
         match self {
-            Param::KBMj => m.k_b * 1e3,
-            Param::KTMj => m.k_t * 1e3,
+            Param::KBMj => j_to_mj(m.k_b),
+            Param::KTMj => j_to_mj(m.k_t),
             Param::KSMjPerMm2 => m.k_s / N_PER_M_PER_MJ_PER_MM2,
-            Param::LTMm => m.l_t * 1e3,
-            Param::LEMm => m.l_e * 1e3,
-            Param::LInMm => m.l_in * 1e3,
+            Param::LTMm => m_to_mm(m.l_t),
+            Param::LEMm => m_to_mm(m.l_e),
+            Param::LInMm => m_to_mm(m.l_in),
         }
     }
 
@@ -147,7 +147,7 @@ impl Observation {
                     let p = EnergyLandscape::new(*module, tuning).at(target);
                     target - p.slope / p.curvature.abs().max(module.linear_stiffness())
                 });
-                Ok(theta.to_degrees())
+                Ok(rad_to_deg(theta))
             }
             Observation::Barrier { theta_in_deg, lc_mm, side, .. } => {
                 let eq = solve_unboxed(module, Tuning::from_deg_mm(theta_in_deg, lc_mm))?;
@@ -156,9 +156,9 @@ impl Observation {
                     Side::Left => l,
                     Side::Right => r,
                 };
-                Ok(v.unwrap_or(0.0) * 1e3)
+                Ok(j_to_mj(v.unwrap_or(0.0)))
             }
-            Observation::SymmetricThreshold { .. } => Ok(symmetric_threshold_lc(module) * 1e3),
+            Observation::SymmetricThreshold { .. } => Ok(m_to_mm(symmetric_threshold_lc(module))),
         }
     }
 }

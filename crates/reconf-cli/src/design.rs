@@ -10,12 +10,17 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 use plotters::prelude::*;
 use reconf_origami::collision::Obstacle;
-use reconf_origami::geometry::MM;
-use reconf_origami::{DesignOptions, Objective, OrigamiError, ThreeTendonSolver};
+use reconf_origami::design::DESIGN_STIFFNESS_RANGE;
+use reconf_origami::error::MAX_LENGTH;
+use reconf_origami::{DesignOptions, Objective, OrigamiError, ReachDesignResult, ThreeTendonSolver};
+use reconf_units::{M_PER_MM, m_to_mm};
 use serde_json::json;
 
-use crate::origami::{StackArgs, draw_links, lib_error, plot_err, stack_joints};
-use crate::output::{infeasible, invalid, print};
+use crate::errors::{infeasible, invalid, lib_error};
+use crate::origami::StackArgs;
+use crate::output::print;
+use crate::plot::plot_err;
+use crate::stack_plot::{draw_links, stack_joints};
 
 /// What the design makes smallest once the goal is reached.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -105,12 +110,14 @@ fn per_module(values: &[f64], n: usize, name: &str) -> Result<Option<Vec<f64>>> 
     }
 }
 
-pub fn design_reach(args: DesignArgs) -> Result<()> {
+/// Refuses flags outside their ranges before any work is done.
+fn check_flags(args: &DesignArgs) -> Result<()> {
     if let Some(p) = &args.plot {
         crate::plot::check_path(p)?;
     }
-    if args.goal_mm.len() != 3 || args.goal_mm.iter().any(|v| !v.is_finite() || v.abs() > 1000.0) {
-        return Err(invalid(format!("--goal-mm {:?}: give X,Y,Z in mm, each within 1000 mm", args.goal_mm)));
+    if args.goal_mm.len() != 3 || args.goal_mm.iter().any(|v| !v.is_finite() || v.abs() > m_to_mm(MAX_LENGTH)) {
+        let limit_mm = m_to_mm(MAX_LENGTH);
+        return Err(invalid(format!("--goal-mm {:?}: give X,Y,Z in mm, each within {limit_mm} mm", args.goal_mm)));
     }
     for (name, v, hi) in [
         ("max-tension-n", args.max_tension_n, 1e5),
@@ -128,14 +135,17 @@ pub fn design_reach(args: DesignArgs) -> Result<()> {
     if args.starts == 0 || args.starts > 1000 {
         return Err(invalid("--starts: give 1 to 1000"));
     }
-    let modules = args.stack.build()?;
-    let obstacles: Vec<Obstacle> = args.stack.obstacles()?;
-    let n = modules.len();
+    Ok(())
+}
+
+/// The library's options from the flags, for a stack of `n` modules among `obstacles`.
+fn options(args: &DesignArgs, n: usize, obstacles: Vec<Obstacle>) -> Result<DesignOptions> {
     let fixed = per_module(&args.fixed_stiffness, n, "fixed-stiffness")?;
     let closest = per_module(&args.closest_to, n, "closest-to")?;
     for s in fixed.iter().chain(&closest).flatten() {
-        if !(0.4..=2.5).contains(s) {
-            return Err(invalid(format!("stiffness {s} N·m/rad: the design range is 0.4-2.5 N·m/rad")));
+        let (lo, hi) = DESIGN_STIFFNESS_RANGE;
+        if !(lo..=hi).contains(s) {
+            return Err(invalid(format!("stiffness {s} N·m/rad: the design range is {lo}-{hi} N·m/rad")));
         }
     }
     let objective = match (closest, args.objective) {
@@ -144,26 +154,34 @@ pub fn design_reach(args: DesignArgs) -> Result<()> {
         (None, ObjectiveArg::Energy) => Objective::Energy,
         (None, ObjectiveArg::Clearance) => Objective::Clearance,
     };
-    let options = DesignOptions {
-        obstacles: obstacles.clone(),
-        link_radius: args.link_radius_mm * MM,
-        clearance_margin: args.clearance_mm * MM,
+    Ok(DesignOptions {
+        obstacles,
+        link_radius: args.link_radius_mm * M_PER_MM,
+        clearance_margin: args.clearance_mm * M_PER_MM,
         max_tension: args.max_tension_n,
         objective,
         fixed_stiffness: fixed,
         starts: args.starts,
         seed: args.seed,
-        tolerance: args.tolerance_mm * MM,
+        tolerance: args.tolerance_mm * M_PER_MM,
         path_waypoints: args.path.unwrap_or(0),
         ..DesignOptions::default()
-    };
-    let goal = [args.goal_mm[0] * MM, args.goal_mm[1] * MM, args.goal_mm[2] * MM];
-    let mut solver = ThreeTendonSolver::try_new(modules.clone()).map_err(lib_error)?;
-    let t0 = Instant::now();
-    let result = match solver.design_reach(goal, &options) {
-        Ok(r) => r,
+    })
+}
+
+/// The design; a goal no design reaches is infeasible (with `--format json`, the closest
+/// point found is printed first).
+fn solve(
+    solver: &mut ThreeTendonSolver,
+    goal_mm: &[f64],
+    options: &DesignOptions,
+    format: DesignFormat,
+) -> Result<ReachDesignResult> {
+    let goal = [goal_mm[0] * M_PER_MM, goal_mm[1] * M_PER_MM, goal_mm[2] * M_PER_MM];
+    match solver.design_reach(goal, options) {
+        Ok(r) => Ok(r),
         Err(e @ OrigamiError::Unreachable { .. }) => {
-            if args.format == DesignFormat::Json
+            if format == DesignFormat::Json
                 && let OrigamiError::Unreachable { nearest_mm, distance_mm, .. } = &e
             {
                 let doc = json!({
@@ -174,62 +192,28 @@ pub fn design_reach(args: DesignArgs) -> Result<()> {
                 });
                 print(&format!("{doc}\n"))?;
             }
-            return Err(infeasible(e.to_string()));
+            Err(infeasible(e.to_string()))
         }
-        Err(e) => return Err(lib_error(e)),
-    };
+        Err(e) => Err(lib_error(e)),
+    }
+}
+
+pub fn design_reach(args: DesignArgs) -> Result<()> {
+    check_flags(&args)?;
+    let modules = args.stack.build()?;
+    let obstacles: Vec<Obstacle> = args.stack.obstacles()?;
+    let options = options(&args, modules.len(), obstacles.clone())?;
+    let mut solver = ThreeTendonSolver::try_new(modules.clone()).map_err(lib_error)?;
+    let t0 = Instant::now();
+    let result = solve(&mut solver, &args.goal_mm, &options, args.format)?;
     let solve_s = t0.elapsed().as_secs_f64();
-    let ee_mm = result.solution.end_effector.map(|v| v / MM);
-    let path_mm: Vec<[f64; 3]> = result.path.iter().map(|d| d.map(|v| v / MM)).collect();
     if let Some(p) = &args.plot {
         plot(p, &modules, &result, &obstacles, args.goal_mm.as_slice())?;
     }
-    let min_clearance_mm = (if result.path.is_empty() {
-        result.min_clearance
-    } else {
-        result.min_clearance.min(result.path_min_clearance)
-    }) / MM;
-    match args.format {
-        DesignFormat::Json => {
-            let doc = json!({
-                "stiffness": result.stiffness,
-                "tendon_mm": result.displacements.map(|v| v / MM),
-                "path_mm": path_mm,
-                "end_effector_mm": ee_mm,
-                "error_mm": result.error / MM,
-                "min_clearance_mm": min_clearance_mm,
-                "final_clearance_mm": result.min_clearance / MM,
-                "max_tension_n": result.max_tension,
-                "tensions_n": result.solution.tensions,
-                "energy_j": result.solution.energy,
-                "objective": format!("{:?}", options.objective).split('(').next().unwrap_or("").to_lowercase(),
-                "objective_value": result.objective,
-                "solve_s": solve_s,
-                "converged": result.converged,
-                "iterations": result.iterations,
-                "equilibrium_solves": result.solves,
-            });
-            print(&format!("{doc}\n"))?;
-        }
-        DesignFormat::Table => {
-            let mut t = String::new();
-            let f = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
-            writeln!(t, "stiffness S (N·m/rad)   {}", f(&result.stiffness))?;
-            writeln!(t, "tendon D (mm)           {}", f(&result.displacements.map(|v| v / MM)))?;
-            writeln!(t, "end effector (mm)       {}   error {:.4} mm", f(&ee_mm), result.error / MM)?;
-            writeln!(t, "smallest clearance (mm) {min_clearance_mm:.3}")?;
-            writeln!(t, "largest tension (N)     {:.2}", result.max_tension)?;
-            for (k, w) in path_mm.iter().enumerate() {
-                writeln!(t, "path waypoint {k:>3} (mm)  {}", f(w))?;
-            }
-            writeln!(
-                t,
-                "converged               {}   ({:.2} s, {} equilibrium solves)",
-                result.converged, solve_s, result.solves
-            )?;
-            print(&t)?;
-        }
-    }
+    print(&match args.format {
+        DesignFormat::Json => format!("{}\n", result_json(&result, &options, solve_s)),
+        DesignFormat::Table => result_table(&result, solve_s)?,
+    })?;
     if !result.converged {
         return Err(infeasible(
             "a design reaches the goal, but no collision-free tendon path to it was found (try more --starts or another --seed)",
@@ -238,10 +222,60 @@ pub fn design_reach(args: DesignArgs) -> Result<()> {
     Ok(())
 }
 
+/// The smallest clearance of the final shape and, with a path, along it, mm.
+fn min_clearance_mm(r: &ReachDesignResult) -> f64 {
+    (if r.path.is_empty() { r.min_clearance } else { r.min_clearance.min(r.path_min_clearance) }) / M_PER_MM
+}
+
+fn path_mm(r: &ReachDesignResult) -> Vec<[f64; 3]> {
+    r.path.iter().map(|d| d.map(|v| v / M_PER_MM)).collect()
+}
+
+fn result_json(result: &ReachDesignResult, options: &DesignOptions, solve_s: f64) -> serde_json::Value {
+    json!({
+        "stiffness": result.stiffness,
+        "tendon_mm": result.displacements.map(|v| v / M_PER_MM),
+        "path_mm": path_mm(result),
+        "end_effector_mm": result.solution.end_effector.map(|v| v / M_PER_MM),
+        "error_mm": result.error / M_PER_MM,
+        "min_clearance_mm": min_clearance_mm(result),
+        "final_clearance_mm": result.min_clearance / M_PER_MM,
+        "max_tension_n": result.max_tension,
+        "tensions_n": result.solution.tensions,
+        "energy_j": result.solution.energy,
+        "objective": format!("{:?}", options.objective).split('(').next().unwrap_or("").to_lowercase(),
+        "objective_value": result.objective,
+        "solve_s": solve_s,
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "equilibrium_solves": result.solves,
+    })
+}
+
+fn result_table(result: &ReachDesignResult, solve_s: f64) -> Result<String> {
+    let mut t = String::new();
+    let f = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
+    writeln!(t, "stiffness S (N·m/rad)   {}", f(&result.stiffness))?;
+    writeln!(t, "tendon D (mm)           {}", f(&result.displacements.map(|v| v / M_PER_MM)))?;
+    let ee_mm = result.solution.end_effector.map(|v| v / M_PER_MM);
+    writeln!(t, "end effector (mm)       {}   error {:.4} mm", f(&ee_mm), result.error / M_PER_MM)?;
+    writeln!(t, "smallest clearance (mm) {:.3}", min_clearance_mm(result))?;
+    writeln!(t, "largest tension (N)     {:.2}", result.max_tension)?;
+    for (k, w) in path_mm(result).iter().enumerate() {
+        writeln!(t, "path waypoint {k:>3} (mm)  {}", f(w))?;
+    }
+    writeln!(
+        t,
+        "converged               {}   ({:.2} s, {} equilibrium solves)",
+        result.converged, solve_s, result.solves
+    )?;
+    Ok(t)
+}
+
 fn plot(
     path: &std::path::Path,
     modules: &[reconf_origami::ModuleGeometry],
-    r: &reconf_origami::ReachDesignResult,
+    r: &ReachDesignResult,
     obstacles: &[Obstacle],
     goal_mm: &[f64],
 ) -> Result<()> {
@@ -250,7 +284,7 @@ fn plot(
         let root = SVGBackend::with_string(&mut svg, (1200, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         let joints = stack_joints(modules, r.solution.shapes());
-        let track: Vec<[f64; 3]> = r.path_track.iter().map(|p| p.map(|v| v / MM)).collect();
+        let track: Vec<[f64; 3]> = r.path_track.iter().map(|p| p.map(|v| v / M_PER_MM)).collect();
         let (left, right) = root.split_horizontally(600);
         for (area, (ia, ib), title) in
             [(left, (0usize, 2usize), "front view x-z (mm)"), (right, (0, 1), "top view x-y (mm)")]
@@ -277,8 +311,8 @@ fn plot(
                 if let Obstacle::Cuboid { centre, half_extents, euler_xyz } = o
                     && euler_xyz.iter().all(|a| *a == 0.0)
                 {
-                    let c = centre.map(|v| v / MM);
-                    let h = half_extents.map(|v| v / MM);
+                    let c = centre.map(|v| v / M_PER_MM);
+                    let h = half_extents.map(|v| v / M_PER_MM);
                     let rect = [(c[ia] - h[ia], c[ib] - h[ib]), (c[ia] + h[ia], c[ib] + h[ib])];
                     chart
                         .draw_series(std::iter::once(Rectangle::new(rect, RGBColor(120, 120, 120).filled())))

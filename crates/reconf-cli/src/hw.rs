@@ -5,18 +5,19 @@
 //! 500 ms watchdog fed, and closes it with every output off. Millimetres and seconds at this
 //! interface; the link speaks SI.
 
+use reconf_units::{deg_to_rad, m_to_mm, mm_to_m};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use reconf_hw::protocol::{
-    CommandError, DeviceInfo, Gait, HeaterMode, N_HEATERS, N_MOTORS, PlantFault, SequencerState, Status, Telemetry,
-    TuneParams,
+    DeviceInfo, Gait, HeaterMode, N_HEATERS, N_MOTORS, PlantFault, SequencerState, Status, Telemetry, TuneParams,
 };
 use reconf_hw::{HwError, Link, LinkConfig, SimulatedController};
 use serde_json::{Value, json};
 
+use crate::errors::{self, lib_error};
 use crate::output::{self, Format};
 
 /// Heater channel of the bistable module's shape-morphing beams (the controller's layout).
@@ -71,7 +72,7 @@ fn parse_injection(text: &str, command: &HwCommand) -> Result<Injection> {
         return Ok(Injection::LostHost);
     }
     let bad = || {
-        output::invalid(format!(
+        errors::invalid(format!(
             "--inject {text}: give inverted-motor[:M], inverted-encoder[:M], dead-encoder[:M] (M 0..{}), stuck-heater[:H] (H 0..{}) or lost-host",
             N_MOTORS - 1,
             N_HEATERS - 1
@@ -296,7 +297,7 @@ impl Session {
         } else {
             let port = args.port.as_deref().unwrap_or_default();
             let link = Link::open(port, config)
-                .map_err(hw_error)
+                .map_err(lib_error)
                 .with_context(|| format!("connecting to the controller on {port}"))?;
             Self { link, _simulated: None }
         };
@@ -322,21 +323,9 @@ impl Session {
     }
 }
 
-/// Maps refusals for bad set-points to exit code 2; everything else stays a runtime error.
-fn hw_error(e: HwError) -> anyhow::Error {
-    match &e {
-        HwError::Refused {
-            error: CommandError::OutOfRange | CommandError::BadChannel | CommandError::BadLease,
-            ..
-        }
-        | HwError::InvalidArgument(_) => output::invalid(e.to_string()),
-        _ => anyhow::Error::new(e),
-    }
-}
-
 fn seconds(s: f64, what: &str) -> Result<Duration> {
     if !(0.0..=24.0 * 3600.0).contains(&s) {
-        return Err(output::invalid(format!(
+        return Err(errors::invalid(format!(
             "{what} must be between 0 and 86400 s, got {}",
             reconf_bistable::units::Readable(s)
         )));
@@ -363,11 +352,11 @@ pub fn run(args: HwArgs) -> Result<()> {
 fn prepare(args: &HwArgs, injection: Option<Injection>, link: &mut Link) -> Result<()> {
     if args.zero_here {
         for channel in 0..N_MOTORS as u8 {
-            link.zero_here(channel).map_err(hw_error)?;
+            link.zero_here(channel).map_err(lib_error)?;
         }
     }
     if let Some(Injection::Plant(fault)) = injection {
-        link.inject_fault(fault).map_err(hw_error)?;
+        link.inject_fault(fault).map_err(lib_error)?;
     }
     Ok(())
 }
@@ -381,31 +370,31 @@ fn watch_for_fault(link: &mut Link, duration: Duration) -> Result<()> {
             "the injected fault did not trip within {} s of the command (nothing latched)",
             duration.as_secs()
         )),
-        Err(e) => Err(hw_error(e)),
+        Err(e) => Err(lib_error(e)),
         Ok(_) => Ok(()),
     }
 }
 
 fn validate(args: &HwArgs) -> Result<()> {
     if args.inject.is_some() && !args.simulate {
-        return Err(output::invalid("--inject needs --simulate (a real board has no plant to inject into)"));
+        return Err(errors::invalid("--inject needs --simulate (a real board has no plant to inject into)"));
     }
     match &args.command {
         HwCommand::Pull(p) => {
             if usize::from(p.motor) >= N_MOTORS {
-                return Err(output::invalid(format!("--motor must be 0..{}, got {}", N_MOTORS - 1, p.motor)));
+                return Err(errors::invalid(format!("--motor must be 0..{}, got {}", N_MOTORS - 1, p.motor)));
             }
             if !p.to_mm.is_finite() || !p.speed_mm_s.is_finite() || p.speed_mm_s <= 0.0 {
-                return Err(output::invalid("--to-mm must be finite and --speed-mm-s positive"));
+                return Err(errors::invalid("--to-mm must be finite and --speed-mm-s positive"));
             }
             seconds(p.hold_s, "--hold-s")?;
         }
         HwCommand::Heat(h) => {
             if usize::from(h.heater) >= N_HEATERS {
-                return Err(output::invalid(format!("--heater must be 0..{}, got {}", N_HEATERS - 1, h.heater)));
+                return Err(errors::invalid(format!("--heater must be 0..{}, got {}", N_HEATERS - 1, h.heater)));
             }
             if h.mode == HeatMode::Hold && h.seconds.is_none() {
-                return Err(output::invalid("heat hold needs --seconds"));
+                return Err(errors::invalid("heat hold needs --seconds"));
             }
             if let Some(s) = h.seconds {
                 seconds(s, "--seconds")?;
@@ -413,7 +402,7 @@ fn validate(args: &HwArgs) -> Result<()> {
         }
         HwCommand::Gait(g) => {
             if g.cycles == 0 {
-                return Err(output::invalid("--cycles must be at least 1"));
+                return Err(errors::invalid("--cycles must be at least 1"));
             }
         }
         HwCommand::TuneBistable(t) => {
@@ -427,7 +416,7 @@ fn validate(args: &HwArgs) -> Result<()> {
             if let Some(m) = z.motor
                 && usize::from(m) >= N_MOTORS
             {
-                return Err(output::invalid(format!("--motor must be 0..{}, got {m}", N_MOTORS - 1)));
+                return Err(errors::invalid(format!("--motor must be 0..{}, got {m}", N_MOTORS - 1)));
             }
         }
         HwCommand::Ping | HwCommand::Status | HwCommand::Arm => {}
@@ -440,12 +429,12 @@ fn dispatch(args: &HwArgs, link: &mut Link) -> Result<()> {
     match &args.command {
         HwCommand::Ping => ping(link, format),
         HwCommand::Status => {
-            let status = link.status().map_err(hw_error)?;
+            let status = link.status().map_err(lib_error)?;
             print_status(&status, format)
         }
         HwCommand::Arm => {
-            link.arm().map_err(hw_error)?;
-            let status = link.status().map_err(hw_error)?;
+            link.arm().map_err(lib_error)?;
+            let status = link.status().map_err(lib_error)?;
             print_status(&status, format)
         }
         HwCommand::Zero(z) => {
@@ -454,9 +443,9 @@ fn dispatch(args: &HwArgs, link: &mut Link) -> Result<()> {
                 None => (0..N_MOTORS as u8).collect(),
             };
             for &c in &channels {
-                link.zero_here(c).map_err(hw_error)?;
+                link.zero_here(c).map_err(lib_error)?;
             }
-            let status = link.status().map_err(hw_error)?;
+            let status = link.status().map_err(lib_error)?;
             print_value(&json!({"zeroed": channels, "homed_mask": status.telemetry.homed_mask}), format)
         }
         HwCommand::Pull(p) => pull(link, p, format),
@@ -515,7 +504,7 @@ fn csv_cell(v: &Value) -> String {
 
 fn ping(link: &mut Link, format: Format) -> Result<()> {
     let started = Instant::now();
-    link.heartbeat().map_err(hw_error)?;
+    link.heartbeat().map_err(lib_error)?;
     let rtt_ms = started.elapsed().as_secs_f64() * 1000.0;
     let mut v = info_json(&link.info());
     v["round_trip_ms"] = json!((rtt_ms * 1000.0).round() / 1000.0);
@@ -547,16 +536,16 @@ fn print_status(status: &Status, format: Format) -> Result<()> {
 }
 
 fn pull(link: &mut Link, p: &PullArgs, format: Format) -> Result<()> {
-    link.arm().map_err(hw_error)?;
-    let (to_m, speed_m_s) = ((p.to_mm / 1000.0) as f32, (p.speed_mm_s / 1000.0) as f32);
+    link.arm().map_err(lib_error)?;
+    let (to_m, speed_m_s) = (mm_to_m(p.to_mm) as f32, mm_to_m(p.speed_mm_s) as f32);
     let from_m = link.latest_telemetry().map_or(0.0, |t| t.motors[usize::from(p.motor)].position_m);
-    link.move_tendon(p.motor, to_m, speed_m_s).map_err(hw_error)?;
+    link.move_tendon(p.motor, to_m, speed_m_s).map_err(lib_error)?;
     let planned_s = f64::from((to_m - from_m).abs() / speed_m_s);
     let started = Instant::now();
-    let t = link.wait_motor_settled(p.motor, Duration::from_secs_f64(planned_s + 5.0)).map_err(hw_error)?;
+    let t = link.wait_motor_settled(p.motor, Duration::from_secs_f64(planned_s + 5.0)).map_err(lib_error)?;
     let took_s = started.elapsed().as_secs_f64();
     if p.hold_s > 0.0 {
-        link.pump_for(Duration::from_secs_f64(p.hold_s)).map_err(hw_error)?;
+        link.pump_for(Duration::from_secs_f64(p.hold_s)).map_err(lib_error)?;
     }
     let m = t.motors[usize::from(p.motor)];
     print_value(
@@ -574,13 +563,13 @@ fn pull(link: &mut Link, p: &PullArgs, format: Format) -> Result<()> {
 fn heat(link: &mut Link, h: &HeatArgs, format: Format) -> Result<()> {
     let (mode, default_s) = match h.mode {
         HeatMode::Off => {
-            link.set_heater(h.heater, HeaterMode::Off, Duration::ZERO).map_err(hw_error)?;
+            link.set_heater(h.heater, HeaterMode::Off, Duration::ZERO).map_err(lib_error)?;
             return print_value(&json!({"heater": h.heater, "mode": "off"}), format);
         }
         HeatMode::Soften => (HeaterMode::Soften, 20.0),
         HeatMode::Hold => (HeaterMode::Hold, 0.0),
     };
-    link.arm().map_err(hw_error)?;
+    link.arm().map_err(lib_error)?;
     let duration = seconds(h.seconds.unwrap_or(default_s), "--seconds")?;
     let mut last: Option<Telemetry> = None;
     let mut max_temperature_c: Option<f32> = None;
@@ -591,7 +580,7 @@ fn heat(link: &mut Link, h: &HeatArgs, format: Format) -> Result<()> {
         }
         last = Some(*t);
     })
-    .map_err(hw_error)?;
+    .map_err(lib_error)?;
     let ht = last.map(|t| t.heaters[usize::from(h.heater)]);
     print_value(
         &json!({
@@ -610,23 +599,23 @@ fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
     use reconf_robot::gait::{default_body_displacement_m, default_displacement_m, default_speed_m_s};
     let gait = g.gait.gait();
     // The board runs the gaits with the settings the simulation was calibrated with.
-    let d_mm = g.displacement_mm.unwrap_or(default_displacement_m(gait) * 1e3);
-    let body_mm = g.body_displacement_mm.unwrap_or(default_body_displacement_m(gait) * 1e3);
-    let v = g.speed_mm_s.unwrap_or(default_speed_m_s(gait) * 1e3);
-    link.arm().map_err(hw_error)?;
+    let d_mm = g.displacement_mm.unwrap_or(m_to_mm(default_displacement_m(gait)));
+    let body_mm = g.body_displacement_mm.unwrap_or(m_to_mm(default_body_displacement_m(gait)));
+    let v = g.speed_mm_s.unwrap_or(m_to_mm(default_speed_m_s(gait)));
+    link.arm().map_err(lib_error)?;
     link.start_gait(reconf_protocol::GaitParams {
         gait,
         cycles: g.cycles,
-        displacement_m: (d_mm / 1000.0) as f32,
-        body_displacement_m: (body_mm / 1000.0) as f32,
-        speed_m_s: (v / 1000.0) as f32,
+        displacement_m: mm_to_m(d_mm) as f32,
+        body_displacement_m: mm_to_m(body_mm) as f32,
+        speed_m_s: mm_to_m(v) as f32,
         legs: g.legs.mask(),
     })
-    .map_err(hw_error)?;
+    .map_err(lib_error)?;
     let cycle_s = f64::from(reconf_hw::gait_cycle_s(gait));
     let started = Instant::now();
     let end =
-        link.wait_sequence_done(Duration::from_secs_f64(cycle_s * f64::from(g.cycles) + 10.0)).map_err(hw_error)?;
+        link.wait_sequence_done(Duration::from_secs_f64(cycle_s * f64::from(g.cycles) + 10.0)).map_err(lib_error)?;
     let took = started.elapsed().as_secs_f64();
     let fault = link.latest_telemetry().and_then(|t| t.fault);
     if end != SequencerState::Finished {
@@ -648,44 +637,40 @@ fn gait(link: &mut Link, g: &GaitArgs, format: Format) -> Result<()> {
 
 /// Reads the tuning (`theta_in`, `L_c`) from `inverse-el --format json` output.
 fn tuning_from_inverse_json(text: &str, index: usize) -> Result<(f64, f64)> {
-    let v: Value = serde_json::from_str(text).map_err(|e| output::invalid(format!("not JSON: {e}")))?;
+    let v: Value = serde_json::from_str(text).map_err(|e| errors::invalid(format!("not JSON: {e}")))?;
     if v.get("feasible") == Some(&Value::Bool(false)) {
-        return Err(output::infeasible("inverse-el found no feasible tuning for that target: nothing to apply"));
+        return Err(errors::infeasible("inverse-el found no feasible tuning for that target: nothing to apply"));
     }
     let solutions = v
         .get("solutions")
         .and_then(Value::as_array)
-        .ok_or_else(|| output::invalid("expected an object with a \"solutions\" list (inverse-el --format json)"))?;
+        .ok_or_else(|| errors::invalid("expected an object with a \"solutions\" list (inverse-el --format json)"))?;
     let s = solutions
         .get(index)
-        .ok_or_else(|| output::invalid(format!("--solution {index}: only {} solution(s)", solutions.len())))?;
+        .ok_or_else(|| errors::invalid(format!("--solution {index}: only {} solution(s)", solutions.len())))?;
     let theta_in_deg = s
         .get("theta_in_deg")
         .and_then(Value::as_f64)
-        .ok_or_else(|| output::invalid("solution has no numeric theta_in_deg"))?;
+        .ok_or_else(|| errors::invalid("solution has no numeric theta_in_deg"))?;
     let lc_mm = s
         .get("lc_mm")
         .and_then(Value::as_f64)
-        .ok_or_else(|| output::invalid("solution has no numeric lc_mm (a released cable cannot be set by M3)"))?;
+        .ok_or_else(|| errors::invalid("solution has no numeric lc_mm (a released cable cannot be set by M3)"))?;
     Ok((theta_in_deg, lc_mm))
 }
 
 fn tune(link: &mut Link, t: &TuneArgs, format: Format) -> Result<()> {
-    let text = if t.input.as_os_str() == "-" {
-        std::io::read_to_string(std::io::stdin()).context("reading stdin")?
-    } else {
-        std::fs::read_to_string(&t.input).with_context(|| format!("reading {}", t.input.display()))?
-    };
+    let text = errors::read_input(&t.input, "inverse-el output")?;
     let (theta_in_deg, lc_mm) = tuning_from_inverse_json(&text, t.solution)?;
     let params = TuneParams {
-        theta_in_rad: theta_in_deg.to_radians() as f32,
-        lc_m: (lc_mm / 1000.0) as f32,
+        theta_in_rad: deg_to_rad(theta_in_deg) as f32,
+        lc_m: mm_to_m(lc_mm) as f32,
         heater_channel: t.heater,
         heat_s: t.heat_s as f32,
         hold_s: t.hold_s as f32,
     };
-    link.arm().map_err(hw_error)?;
-    link.tune_bistable(params).map_err(hw_error)?;
+    link.arm().map_err(lib_error)?;
+    link.tune_bistable(params).map_err(lib_error)?;
     eprintln!(
         "tuning theta_in = {theta_in_deg:.2} deg, L_c = {lc_mm:.2} mm: heat {:.0} s, hold {:.0} s",
         t.heat_s, t.hold_s
@@ -700,7 +685,7 @@ fn tune(link: &mut Link, t: &TuneArgs, format: Format) -> Result<()> {
                 budget.saturating_sub(started.elapsed()),
                 |tel| !matches!(tel.sequencer, SequencerState::Tuning(step) if Some(step) == last_step),
             )
-            .map_err(hw_error)?;
+            .map_err(lib_error)?;
         match tel.sequencer {
             SequencerState::Tuning(step) => {
                 eprintln!("{:>7.1} s  {step:?}", started.elapsed().as_secs_f64());
@@ -749,19 +734,19 @@ fn record(link: &mut Link, r: &RecordArgs, format: Format) -> Result<()> {
         if let Err(e) = link.pump_for(Duration::from_millis(100)) {
             // Keep what arrived, say why it ended, and still finish the file.
             let _ = rec.note(Level::Error, &format!("link lost: {e}"));
-            result = Err(hw_error(e));
+            result = Err(lib_error(e));
             break;
         }
         let lost = link.lost_telemetry();
         for t in link.take_telemetry() {
-            rec.record(&t, lost).map_err(crate::recording::record_error)?;
+            rec.record(&t, lost).map_err(lib_error)?;
             n += 1;
         }
     }
     if stopped {
-        rec.note(Level::Warning, "stopped by Ctrl-C").map_err(crate::recording::record_error)?;
+        rec.note(Level::Warning, "stopped by Ctrl-C").map_err(lib_error)?;
     }
-    let summary = rec.finish().map_err(crate::recording::record_error)?;
+    let summary = rec.finish().map_err(lib_error)?;
     result?;
     let printed = print_value(
         &json!({
@@ -776,7 +761,7 @@ fn record(link: &mut Link, r: &RecordArgs, format: Format) -> Result<()> {
     );
     if stopped {
         printed?;
-        return Err(output::interrupted_error());
+        return Err(errors::interrupted_error());
     }
     printed
 }
@@ -851,8 +836,8 @@ mod tests {
         // A target past the tendon's travel is refused by the controller: exit code 2.
         let e = run(sim_args(HwCommand::Pull(PullArgs { motor: 0, to_mm: 500.0, speed_mm_s: 10.0, hold_s: 0.0 })))
             .expect_err("out of range");
-        let coded = e.chain().find_map(|c| c.downcast_ref::<output::Coded>()).map(|c| c.code);
-        assert_eq!(coded, Some(crate::exit::INVALID_INPUT));
+        let coded = e.chain().find_map(|c| c.downcast_ref::<errors::Coded>()).map(|c| c.code);
+        assert_eq!(coded, Some(crate::errors::exit::INVALID_INPUT));
     }
 
     #[test]

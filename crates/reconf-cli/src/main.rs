@@ -8,8 +8,13 @@
 //! 2 bad usage or invalid input, 3 infeasible target (reason and nearest feasible target on stderr),
 //! 130 stopped by Ctrl-C (what ran is printed, recordings are finished).
 
+mod arm;
 mod bistable;
+mod calibrate;
+mod demo;
 mod design;
+mod enumerate;
+mod errors;
 mod hw;
 mod origami;
 mod output;
@@ -17,20 +22,15 @@ mod plot;
 mod progress;
 mod recording;
 mod robot;
+mod shape_report;
 mod simulate;
+mod solve_shape;
+mod stack_plot;
+mod tuning_maps;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-
-/// Exit codes documented in `--help` and the README.
-pub mod exit {
-    pub const RUNTIME: u8 = 1;
-    pub const INVALID_INPUT: u8 = 2;
-    pub const INFEASIBLE: u8 = 3;
-    /// Stopped by Ctrl-C (the results so far are printed and recordings finished).
-    pub const INTERRUPTED: u8 = 130;
-}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -52,20 +52,20 @@ enum Command {
     /// Bistable module: tuning (theta_in, L_c) for desired resting angles or barriers.
     InverseEl(bistable::InverseArgs),
     /// Bistable module: SB / AB / MS over the tuning box and the exact boundary.
-    PhaseDiagram(bistable::PhaseArgs),
+    PhaseDiagram(tuning_maps::PhaseArgs),
     /// Bistable module: feasible regions of resting angles and barriers (curves 1-8).
-    FeasibleRegion(bistable::FeasibleArgs),
+    FeasibleRegion(tuning_maps::FeasibleArgs),
     /// Two bistable modules in series: which one transitions first.
-    ArmSequence(bistable::ArmArgs),
+    ArmSequence(arm::ArmArgs),
     /// Bistable module: fit parameters to observations by least squares.
-    Calibrate(bistable::CalibrateArgs),
+    Calibrate(calibrate::CalibrateArgs),
     /// Run the main job on the built-in thesis prototype and write plots.
-    Demo(bistable::DemoArgs),
+    Demo(demo::DemoArgs),
     // -- command variants: origami module (chapter 2/4) --
     /// Origami stack: minimum-energy shape for SVJ states/stiffness and tendon displacement(s).
-    SolveShape(origami::SolveShapeArgs),
+    SolveShape(solve_shape::SolveShapeArgs),
     /// Origami stack: all 8^N final shapes (top-plate position and normal), like Fig. 2.6.
-    EnumerateShapes(origami::EnumerateArgs),
+    EnumerateShapes(enumerate::EnumerateArgs),
     /// Origami stack: physics simulation (rapier) under tendon commands (section 4.3).
     Simulate(simulate::SimulateArgs),
     /// Origami stack: stiffnesses and a tendon path reaching a goal clear of obstacles (design by optimisation).
@@ -86,14 +86,14 @@ fn main() -> ExitCode {
         // -- dispatch: bistable --
         Command::ForwardEl(args) => bistable::forward(args),
         Command::InverseEl(args) => bistable::inverse(args),
-        Command::PhaseDiagram(args) => bistable::phase_diagram(args),
-        Command::FeasibleRegion(args) => bistable::feasible_region(args),
-        Command::ArmSequence(args) => bistable::arm_sequence(args),
-        Command::Calibrate(args) => bistable::calibrate(args),
-        Command::Demo(args) => bistable::demo(args),
+        Command::PhaseDiagram(args) => tuning_maps::phase_diagram(args),
+        Command::FeasibleRegion(args) => tuning_maps::feasible_region(args),
+        Command::ArmSequence(args) => arm::arm_sequence(args),
+        Command::Calibrate(args) => calibrate::calibrate(args),
+        Command::Demo(args) => demo::demo(args),
         // -- dispatch: origami --
-        Command::SolveShape(args) => origami::solve_shape(args),
-        Command::EnumerateShapes(args) => origami::enumerate_shapes(args),
+        Command::SolveShape(args) => solve_shape::solve_shape(args),
+        Command::EnumerateShapes(args) => enumerate::enumerate_shapes(args),
         Command::Simulate(args) => simulate::simulate(args),
         Command::DesignReach(args) => design::design_reach(args),
         Command::SimulateRobot(args) => robot::simulate_robot(args),
@@ -102,5 +102,5 @@ fn main() -> ExitCode {
         // -- dispatch: hardware --
         Command::Hw(args) => hw::run(args),
     };
-    output::finish(result)
+    errors::finish(result)
 }

@@ -9,10 +9,11 @@ use plotters::prelude::*;
 use reconf_bistable::feasible::FeasibleRegions;
 use reconf_bistable::forward::{Class, Equilibria, Kind};
 use reconf_bistable::phase::{BoundaryPoint, PhaseGrid, linspace};
-use reconf_bistable::units::{j_to_mj, m_to_mm, rad_to_deg};
 use reconf_bistable::{BistableModule, EnergyLandscape};
+use reconf_units::{j_to_mj, m_to_mm, rad_to_deg};
 
-fn err(e: impl std::fmt::Display) -> anyhow::Error {
+/// A plotters or resvg failure as the CLI reports it.
+pub(crate) fn plot_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("plotting failed: {e}")
 }
 
@@ -21,7 +22,7 @@ pub fn check_path(path: &Path) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("svg" | "png") => Ok(()),
-        _ => Err(crate::output::invalid(format!("plot path {} must end in .svg or .png", path.display()))),
+        _ => Err(crate::errors::invalid(format!("plot path {} must end in .svg or .png", path.display()))),
     }
 }
 
@@ -50,15 +51,15 @@ pub fn save(path: &Path, svg: &str) -> Result<()> {
                 Some(family) => options.fontdb_mut().set_sans_serif_family(family),
                 None => eprintln!("warning: no system fonts found; the PNG's text is left out (SVG keeps it)"),
             }
-            let tree = resvg::usvg::Tree::from_str(svg, &options).map_err(err)?;
+            let tree = resvg::usvg::Tree::from_str(svg, &options).map_err(plot_err)?;
             let size = tree.size().to_int_size();
             let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
                 .ok_or_else(|| anyhow::anyhow!("plot has an empty size"))?;
             pixmap.fill(resvg::tiny_skia::Color::WHITE);
             resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pixmap.as_mut());
-            pixmap.save_png(path).map_err(err).with_context(|| format!("writing {}", path.display()))
+            pixmap.save_png(path).map_err(plot_err).with_context(|| format!("writing {}", path.display()))
         }
-        _ => Err(crate::output::invalid(format!("plot path {} must end in .svg or .png", path.display()))),
+        _ => Err(crate::errors::invalid(format!("plot path {} must end in .svg or .png", path.display()))),
     }
 }
 
@@ -83,7 +84,7 @@ pub fn landscape(path: &Path, module: &BistableModule, solutions: &[Equilibria])
             .collect();
         let y_max = curves.iter().flat_map(|(t, _)| t.iter().map(|p| p.1)).fold(1.0, f64::max) * 1.05;
         let root = SVGBackend::with_string(&mut svg, (900, 560)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+        root.fill(&WHITE).map_err(plot_err)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 "Energy landscape U(theta); faint: spring part U_s; squares: wells, dots: peaks",
@@ -93,8 +94,13 @@ pub fn landscape(path: &Path, module: &BistableModule, solutions: &[Equilibria])
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(rad_to_deg(module.bend_min)..rad_to_deg(module.bend_max), 0.0..y_max)
-            .map_err(err)?;
-        chart.configure_mesh().x_desc("bending angle theta (deg)").y_desc("strain energy (mJ)").draw().map_err(err)?;
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("bending angle theta (deg)")
+            .y_desc("strain energy (mJ)")
+            .draw()
+            .map_err(plot_err)?;
         for (k, (eq, (total, spring))) in solutions.iter().zip(&curves).enumerate() {
             let color = PALETTE[k % PALETTE.len()];
             let label = format!(
@@ -105,10 +111,10 @@ pub fn landscape(path: &Path, module: &BistableModule, solutions: &[Equilibria])
             );
             chart
                 .draw_series(LineSeries::new(total.iter().copied(), color.stroke_width(2)))
-                .map_err(err)?
+                .map_err(plot_err)?
                 .label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-            chart.draw_series(LineSeries::new(spring.iter().copied(), color.mix(0.4))).map_err(err)?;
+            chart.draw_series(LineSeries::new(spring.iter().copied(), color.mix(0.4))).map_err(plot_err)?;
             chart
                 .draw_series(eq.stationary().iter().map(|p| {
                     let at = (rad_to_deg(p.theta), j_to_mj(p.energy));
@@ -120,10 +126,15 @@ pub fn landscape(path: &Path, module: &BistableModule, solutions: &[Equilibria])
                         _ => Circle::new(at, 4, color.filled()).into_dyn(),
                     }
                 }))
-                .map_err(err)?;
+                .map_err(plot_err)?;
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
-        root.present().map_err(err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
     }
     save(path, &svg)
 }
@@ -134,7 +145,7 @@ pub fn phase(path: &Path, module: &BistableModule, grid: &PhaseGrid, boundary: &
     {
         let b = module.tuning_box;
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+        root.fill(&WHITE).map_err(plot_err)?;
         let (t0, t1) = (rad_to_deg(b.theta_in_min), rad_to_deg(b.theta_in_max));
         let (l0, l1) = (m_to_mm(b.l_c_min), m_to_mm(b.l_c_max));
         let mut chart = ChartBuilder::on(&root)
@@ -143,8 +154,8 @@ pub fn phase(path: &Path, module: &BistableModule, grid: &PhaseGrid, boundary: &
             .x_label_area_size(40)
             .y_label_area_size(50)
             .build_cartesian_2d(t0..t1, l0..l1)
-            .map_err(err)?;
-        chart.configure_mesh().x_desc("theta_in (deg)").y_desc("L_c (mm)").draw().map_err(err)?;
+            .map_err(plot_err)?;
+        chart.configure_mesh().x_desc("theta_in (deg)").y_desc("L_c (mm)").draw().map_err(plot_err)?;
         let nt = grid.theta_in.len();
         let dt = (t1 - t0) / (nt.max(2) - 1) as f64;
         let dl = (l1 - l0) / (grid.l_c.len().max(2) - 1) as f64;
@@ -164,18 +175,18 @@ pub fn phase(path: &Path, module: &BistableModule, grid: &PhaseGrid, boundary: &
                     )
                 })
             }))
-            .map_err(err)?;
+            .map_err(plot_err)?;
         for sign in [-1.0, 1.0] {
             chart
                 .draw_series(LineSeries::new(
                     boundary.iter().map(|p| (sign * rad_to_deg(p.theta_in_abs), m_to_mm(p.l_c))),
                     BLACK.stroke_width(2),
                 ))
-                .map_err(err)?;
+                .map_err(plot_err)?;
         }
         let threshold = boundary.last().map_or(l0, |p| m_to_mm(p.l_c));
-        chart.draw_series(LineSeries::new([(0.0, l0), (0.0, threshold)], BLACK.stroke_width(3))).map_err(err)?;
-        root.present().map_err(err)?;
+        chart.draw_series(LineSeries::new([(0.0, l0), (0.0, threshold)], BLACK.stroke_width(3))).map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
     }
     save(path, &svg)
 }
@@ -185,7 +196,7 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (1200, 560)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+        root.fill(&WHITE).map_err(plot_err)?;
         let (left, right) = root.split_horizontally(600);
         let bistable: Vec<_> = regions.curves.iter().filter(|c| c.id <= 6).collect();
         let angles: Vec<Vec<(f64, f64)>> = bistable
@@ -225,8 +236,8 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
                 .x_label_area_size(40)
                 .y_label_area_size(50)
                 .build_cartesian_2d(x0 - pad(x0, x1)..x1 + pad(x0, x1), y0 - pad(y0, y1)..y1 + pad(y0, y1))
-                .map_err(err)?;
-            chart.configure_mesh().x_desc(xd).y_desc(yd).draw().map_err(err)?;
+                .map_err(plot_err)?;
+            chart.configure_mesh().x_desc(xd).y_desc(yd).draw().map_err(plot_err)?;
             for (k, (curve, pts)) in bistable.iter().zip(sets.iter()).enumerate() {
                 if pts.is_empty() {
                     continue; // e.g. curves 2 and 3 when theta_in = +-180 deg is never bistable
@@ -234,7 +245,7 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
                 let color = PALETTE[k % PALETTE.len()];
                 chart
                     .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                    .map_err(err)?
+                    .map_err(plot_err)?
                     .label(format!("({}) {}", curve.id, curve.description))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
             }
@@ -244,9 +255,9 @@ pub fn feasible(path: &Path, regions: &FeasibleRegions) -> Result<()> {
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()
-                .map_err(err)?;
+                .map_err(plot_err)?;
         }
-        root.present().map_err(err)?;
+        root.present().map_err(plot_err)?;
     }
     save(path, &svg)
 }

@@ -7,10 +7,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Result;
 use clap::{Args, Subcommand, ValueEnum};
-use reconf_record::{Compression, RecordError, RecorderOptions};
+use reconf_record::{Compression, RecorderOptions, RecordingSummary};
 use serde_json::json;
 
-use crate::output::{Format, invalid, print};
+use crate::errors::lib_error;
+use crate::output::{Format, print};
 
 /// Chunk compression of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Default)]
@@ -45,14 +46,6 @@ pub struct RecordOpts {
 impl RecordOpts {
     pub fn options(&self) -> RecorderOptions {
         RecorderOptions { compression: self.compression.get(), ..RecorderOptions::default() }
-    }
-}
-
-/// Maps a recording error to the CLI's exit codes.
-pub fn record_error(e: RecordError) -> anyhow::Error {
-    match e {
-        RecordError::Invalid(_) | RecordError::Format(_) => invalid(e.to_string()),
-        other => anyhow::Error::new(other),
     }
 }
 
@@ -147,7 +140,7 @@ pub fn run(args: McapArgs) -> Result<()> {
 }
 
 fn info(a: &InfoArgs) -> Result<()> {
-    let i = reconf_record::inspect::info(&a.file).map_err(record_error)?;
+    let i = reconf_record::inspect::info(&a.file).map_err(lib_error)?;
     match a.format {
         Format::Json => print(&format!("{}\n", serde_json::to_string_pretty(&i)?)),
         Format::Csv => {
@@ -197,7 +190,7 @@ fn info(a: &InfoArgs) -> Result<()> {
 fn export(a: &ExportArgs) -> Result<()> {
     let ExportFormat::Csv = a.format;
     let mut buf = Vec::new();
-    reconf_record::inspect::export_csv(&a.file, &a.topic, &mut buf).map_err(record_error)?;
+    reconf_record::inspect::export_csv(&a.file, &a.topic, &mut buf).map_err(lib_error)?;
     match &a.output {
         Some(p) => std::fs::write(p, &buf).map_err(|e| anyhow::anyhow!("writing {}: {e}", p.display())),
         None => print(&String::from_utf8_lossy(&buf)),
@@ -205,7 +198,7 @@ fn export(a: &ExportArgs) -> Result<()> {
 }
 
 fn recover(a: &RecoverArgs) -> Result<()> {
-    let r = reconf_record::recover::recover(&a.input, &a.output, a.compression.get()).map_err(record_error)?;
+    let r = reconf_record::recover::recover(&a.input, &a.output, a.compression.get()).map_err(lib_error)?;
     let doc = json!({
         "input": a.input.display().to_string(),
         "output": a.output.display().to_string(),
@@ -235,4 +228,9 @@ fn recover(a: &RecoverArgs) -> Result<()> {
             }
         )),
     }
+}
+
+/// Says on stderr what a recording holds.
+pub(crate) fn report_recording(summary: &RecordingSummary) {
+    eprintln!("recorded {} messages to {} ({} bytes)", summary.messages, summary.path.display(), summary.bytes);
 }

@@ -11,12 +11,14 @@ use plotters::prelude::*;
 use reconf_record::RobotRecorder;
 use reconf_record::foxglove::Level;
 use reconf_robot::gait::{Sample, default_body_displacement_m, default_displacement_m, default_speed_m_s};
-use reconf_robot::{CycleReport, GaitReport, GaitRun, Observation, RobotError, RobotFile, run_gait_observed};
+use reconf_robot::{CycleReport, GaitReport, GaitRun, Observation, Robot, RobotError, RobotFile, run_gait_observed};
+use reconf_units::{m_to_mm, mm_to_m};
 use serde_json::json;
 
+use crate::errors::{interrupted_error, lib_error, read_input};
 use crate::hw::GaitArg;
-use crate::output::{Format, invalid, print};
-use crate::recording::record_error;
+use crate::output::{Format, print};
+use crate::recording::report_recording;
 
 /// `simulate-robot`: run a gait on the simulated quadruped and report each cycle.
 ///
@@ -74,93 +76,111 @@ pub fn simulate_robot(args: RobotArgs) -> Result<()> {
         crate::plot::check_path(p)?;
     }
     let file = match &args.robot {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))
-                .map_err(|e| invalid(format!("{e:#}")))?;
-            RobotFile::from_toml(&text).map_err(|e| invalid(format!("{}: {e}", path.display())))?
-        }
+        Some(path) => RobotFile::from_toml(&read_input(path, "robot file")?)
+            .map_err(lib_error)
+            .with_context(|| path.display().to_string())?,
         None => RobotFile::default(),
     };
-    let gait = args.gait.gait();
-    let speed_m_s = args.motor_speed_mm_s.map_or(default_speed_m_s(gait), |v| v * 1e-3);
-    let displacement_m = args.displacement_mm.map_or(default_displacement_m(gait), |v| v * 1e-3);
-    let body_displacement_m = args.body_displacement_mm.map_or(default_body_displacement_m(gait), |v| v * 1e-3);
-    let run =
-        GaitRun { gait, cycles: args.cycles, speed_m_s, displacement_m, body_displacement_m, legs: args.legs.mask() };
-    let mut recorder: Option<RobotRecorder> = None;
-    let mut record_failure: Option<anyhow::Error> = None;
+    let run = gait_run(&args);
     if args.record.is_some() {
         crate::recording::catch_interrupt();
     }
-    let mut last_t_s = 0.0;
-    let result = run_gait_observed(&file, &run, &mut |seen, robot| {
-        let Some(path) = &args.record else { return Ok(()) };
-        last_t_s = match seen {
+    let mut recording = Recording { args: &args, run: &run, recorder: None, failure: None, last_t_s: 0.0 };
+    let result = run_gait_observed(&file, &run, &mut |seen, robot| recording.observe(seen, robot));
+    let (report, runner) = match result {
+        Ok(done) => done,
+        Err(RobotError::Stopped) => {
+            if let Some(e) = recording.failure.take() {
+                return Err(e);
+            }
+            recording.finish("stopped by Ctrl-C")?;
+            return Err(interrupted_error());
+        }
+        Err(e) => {
+            recording.finish(&format!("failed: {e}"))?;
+            return Err(lib_error(e));
+        }
+    };
+    recording.finish("finished")?;
+    if let Some(path) = &args.plot {
+        plot(path, &report, &runner.samples)?;
+    }
+    print(&render(&report, args.format, &run, &format!("{:?}", args.legs).to_lowercase())?)
+}
+
+/// The run the flags ask for (SI), the gait's defaults where a flag is not given.
+fn gait_run(args: &RobotArgs) -> GaitRun {
+    let gait = args.gait.gait();
+    GaitRun {
+        gait,
+        cycles: args.cycles,
+        speed_m_s: args.motor_speed_mm_s.map_or(default_speed_m_s(gait), mm_to_m),
+        displacement_m: args.displacement_mm.map_or(default_displacement_m(gait), mm_to_m),
+        body_displacement_m: args.body_displacement_mm.map_or(default_body_displacement_m(gait), mm_to_m),
+        legs: args.legs.mask(),
+    }
+}
+
+/// The `--record` file of a run, opened at the first observation (the robot exists then).
+struct Recording<'a> {
+    args: &'a RobotArgs,
+    run: &'a GaitRun,
+    recorder: Option<RobotRecorder>,
+    /// Why recording failed (the run was stopped for it).
+    failure: Option<anyhow::Error>,
+    /// The clock of the last observation, s.
+    last_t_s: f64,
+}
+
+impl Recording<'_> {
+    /// The run's observer: records what it shows; a failure to record, or Ctrl-C, stops it.
+    fn observe(&mut self, seen: Observation<'_>, robot: &Robot) -> reconf_robot::Result<()> {
+        let Some(path) = &self.args.record else { return Ok(()) };
+        self.last_t_s = match seen {
             Observation::Stage(_, t_s) => t_s,
             Observation::Step(sample) => sample.t_s,
         };
-        let outcome = (|| -> Result<()> {
-            if recorder.is_none() {
-                let meta = BTreeMap::from([
-                    ("gait".to_string(), format!("{:?}", args.gait).to_lowercase()),
-                    ("cycles".to_string(), args.cycles.to_string()),
-                    ("motor_speed_mm_s".to_string(), format!("{}", speed_m_s * 1e3)),
-                    ("displacement_mm".to_string(), format!("{}", displacement_m * 1e3)),
-                    ("body_displacement_mm".to_string(), format!("{}", body_displacement_m * 1e3)),
-                ]);
-                let r = RobotRecorder::create(path, args.record_opts.options(), robot, meta)
-                    .map_err(|e| anyhow::Error::new(e).context(format!("recording to {}", path.display())))?;
-                recorder = Some(r);
-            }
-            let Some(r) = recorder.as_mut() else { return Ok(()) };
-            match seen {
-                Observation::Stage(stage, t_s) => {
-                    r.log(t_s, Level::Info, "simulate-robot", stage).map_err(record_error)
-                }
-                Observation::Step(sample) => r.record(robot, sample).map_err(record_error),
-            }
-        })();
-        match outcome {
+        match self.record(path, seen, robot) {
             Err(e) => {
-                record_failure = Some(e);
+                self.failure = Some(e);
                 Err(RobotError::Stopped)
             }
             Ok(()) if crate::recording::interrupted() => Err(RobotError::Stopped),
             Ok(()) => Ok(()),
         }
-    });
-    let finish = |recorder: Option<RobotRecorder>, note: &str| -> Result<()> {
-        if let Some(mut r) = recorder {
-            r.log(last_t_s, Level::Info, "simulate-robot", note).map_err(record_error)?;
-            let summary = r.finish().map_err(record_error)?;
-            eprintln!("recorded {} messages to {} ({} bytes)", summary.messages, summary.path.display(), summary.bytes);
+    }
+
+    fn record(&mut self, path: &Path, seen: Observation<'_>, robot: &Robot) -> Result<()> {
+        let r = match &mut self.recorder {
+            Some(r) => r,
+            None => {
+                let run = self.run;
+                let meta = BTreeMap::from([
+                    ("gait".to_string(), format!("{:?}", self.args.gait).to_lowercase()),
+                    ("cycles".to_string(), run.cycles.to_string()),
+                    ("motor_speed_mm_s".to_string(), format!("{}", m_to_mm(run.speed_m_s))),
+                    ("displacement_mm".to_string(), format!("{}", m_to_mm(run.displacement_m))),
+                    ("body_displacement_mm".to_string(), format!("{}", m_to_mm(run.body_displacement_m))),
+                ]);
+                let r = RobotRecorder::create(path, self.args.record_opts.options(), robot, meta)
+                    .map_err(|e| anyhow::Error::new(e).context(format!("recording to {}", path.display())))?;
+                self.recorder.insert(r)
+            }
+        };
+        match seen {
+            Observation::Stage(stage, t_s) => r.log(t_s, Level::Info, "simulate-robot", stage).map_err(lib_error),
+            Observation::Step(sample) => r.record(robot, sample).map_err(lib_error),
+        }
+    }
+
+    /// Closes the recording (if one was opened) with a last note.
+    fn finish(&mut self, note: &str) -> Result<()> {
+        if let Some(mut r) = self.recorder.take() {
+            r.log(self.last_t_s, Level::Info, "simulate-robot", note).map_err(lib_error)?;
+            report_recording(&r.finish().map_err(lib_error)?);
         }
         Ok(())
-    };
-    let (report, runner) = match result {
-        Ok(done) => done,
-        Err(RobotError::Stopped) => {
-            if let Some(e) = record_failure {
-                return Err(e);
-            }
-            finish(recorder, "stopped by Ctrl-C")?;
-            return Err(crate::output::interrupted_error());
-        }
-        Err(e) => {
-            let text = e.to_string();
-            finish(recorder, &format!("failed: {text}"))?;
-            return Err(match e {
-                RobotError::Invalid(m) => invalid(m),
-                other => anyhow::Error::new(other),
-            });
-        }
-    };
-    finish(recorder, "finished")?;
-    if let Some(path) = &args.plot {
-        plot(path, &report, &runner.samples)?;
     }
-    print(&render(&report, args.format, &run, &format!("{:?}", args.legs).to_lowercase())?)
 }
 
 /// The report's rows: each cycle by number, then `overall`.
@@ -190,9 +210,10 @@ fn render(report: &GaitReport, format: Format, run: &GaitRun, legs: &str) -> Res
             // The report as it is (its cycle objects carry exactly the named keys), plus the
             // settings the run used.
             let mut doc = serde_json::to_value(report)?;
-            doc["motor_speed_mm_s"] = json!((speed_m_s * 1e6).round() / 1e3);
-            doc["displacement_mm"] = json!((displacement_m * 1e6).round() / 1e3);
-            doc["body_displacement_mm"] = json!((run.body_displacement_m * 1e6).round() / 1e3);
+            let mm = |v_m: f64| (m_to_mm(v_m) * 1e3).round() / 1e3;
+            doc["motor_speed_mm_s"] = json!(mm(speed_m_s));
+            doc["displacement_mm"] = json!(mm(displacement_m));
+            doc["body_displacement_mm"] = json!(mm(run.body_displacement_m));
             doc["legs"] = json!(legs);
             writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
         }
@@ -212,10 +233,10 @@ fn render(report: &GaitReport, format: Format, run: &GaitRun, legs: &str) -> Res
                 "{} ({} legs) at {:.1} mm/s, {:.1} mm per pull{}; set-up {:.1} s (simulated)",
                 report.gait,
                 legs,
-                speed_m_s * 1e3,
-                displacement_m * 1e3,
+                m_to_mm(speed_m_s),
+                m_to_mm(displacement_m),
                 if run.body_displacement_m > 0.0 {
-                    format!(", body {:.1} mm", run.body_displacement_m * 1e3)
+                    format!(", body {:.1} mm", m_to_mm(run.body_displacement_m))
                 } else {
                     String::new()
                 },
@@ -248,8 +269,8 @@ fn plot(path: &Path, report: &GaitReport, samples: &[Sample]) -> Result<()> {
         let (left, right) = root.split_horizontally(600);
         let pts = || samples.iter().flat_map(|s| std::iter::once(s.com_m).chain(s.feet_m));
         let span = |k: usize| {
-            let lo = pts().map(|p| p[k] * 1e3).fold(f64::INFINITY, f64::min);
-            let hi = pts().map(|p| p[k] * 1e3).fold(f64::NEG_INFINITY, f64::max);
+            let lo = pts().map(|p| m_to_mm(p[k])).fold(f64::INFINITY, f64::min);
+            let hi = pts().map(|p| m_to_mm(p[k])).fold(f64::NEG_INFINITY, f64::max);
             let pad = ((hi - lo) * 0.05).max(5.0);
             (lo - pad)..(hi + pad)
         };
@@ -265,7 +286,7 @@ fn plot(path: &Path, report: &GaitReport, samples: &[Sample]) -> Result<()> {
         for (leg, c) in COLOURS.iter().enumerate() {
             chart
                 .draw_series(LineSeries::new(
-                    samples.iter().map(|s| (s.feet_m[leg][0] * 1e3, s.feet_m[leg][1] * 1e3)),
+                    samples.iter().map(|s| (m_to_mm(s.feet_m[leg][0]), m_to_mm(s.feet_m[leg][1]))),
                     c,
                 ))
                 .map_err(|e| err(&e))?
@@ -274,7 +295,7 @@ fn plot(path: &Path, report: &GaitReport, samples: &[Sample]) -> Result<()> {
         }
         chart
             .draw_series(LineSeries::new(
-                samples.iter().map(|s| (s.com_m[0] * 1e3, s.com_m[1] * 1e3)),
+                samples.iter().map(|s| (m_to_mm(s.com_m[0]), m_to_mm(s.com_m[1]))),
                 BLACK.stroke_width(2),
             ))
             .map_err(|e| err(&e))?
@@ -283,7 +304,7 @@ fn plot(path: &Path, report: &GaitReport, samples: &[Sample]) -> Result<()> {
         chart.configure_series_labels().border_style(BLACK).draw().map_err(|e| err(&e))?;
         let t0 = samples.first().map_or(0.0, |s| s.t_s);
         let (h0, x0, y0) = samples.first().map_or((0.0, 0.0, 0.0), |s| (s.heading_rad, s.com_m[0], s.com_m[1]));
-        let forward = |s: &Sample| ((s.com_m[0] - x0) * h0.cos() + (s.com_m[1] - y0) * h0.sin()) * 1e3;
+        let forward = |s: &Sample| m_to_mm((s.com_m[0] - x0) * h0.cos() + (s.com_m[1] - y0) * h0.sin());
         let t_end = samples.last().map_or(1.0, |s| (s.t_s - t0).max(0.1));
         let lo = samples.iter().map(forward).fold(0.0_f64, f64::min) - 5.0;
         let hi = samples.iter().map(forward).fold(0.0_f64, f64::max) + 5.0;

@@ -2,6 +2,7 @@
 //! Millimetres at this edge; the simulator is SI.
 
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -9,17 +10,18 @@ use clap::{Args, ValueEnum};
 use plotters::prelude::*;
 use reconf_origami::ModuleGeometry;
 use reconf_origami::chain::compose_chain;
-use reconf_origami::geometry::MM;
-use reconf_sim::config::{PHYSICS_DT_S, STEPS_PER_CONTROL};
-use reconf_sim::{Payload, Routing, Sim, SimConfig, SimError, SimState};
-use serde_json::{Value, json};
-
 use reconf_record::foxglove::Level;
 use reconf_record::{RunInfo, RunRecorder};
+use reconf_sim::config::{PHYSICS_DT_S, STEPS_PER_CONTROL};
+use reconf_sim::schedule::{Observation, Ramp, RandomWalk, RunReport, RunSettings, Schedule, Script, run_observed};
+use reconf_sim::{Payload, Routing, Sim, SimConfig, SimState};
+use reconf_units::{m_to_mm, mm_to_m};
+use serde_json::{Value, json};
 
+use crate::errors::{interrupted_error, invalid, lib_error, read_input};
 use crate::origami::{StackArgs, TendonKind, module_json};
-use crate::output::{Format, invalid, print};
-use crate::recording::{catch_interrupt, interrupted, record_error};
+use crate::output::{Format, print};
+use crate::recording::{catch_interrupt, interrupted, report_recording};
 
 /// Gravity switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -117,13 +119,12 @@ struct Row {
 impl Row {
     fn of(sim: &Sim) -> Row {
         let s = sim.state();
-        let d = sim.displacement_m();
         Row {
             t_s: s.time_s,
-            command_mm: s.command_m.map(|v| v / MM),
-            achieved_mm: d.map(|v| v / MM),
-            ee_mm: [0, 1, 2].map(|k| s.end_effector_m[k] / MM),
-            ee_speed_mm_s: s.end_effector_velocity_m_s.norm() / MM,
+            command_mm: s.command_m.map(m_to_mm),
+            achieved_mm: sim.displacement_m().map(m_to_mm),
+            ee_mm: end_effector_mm(s),
+            ee_speed_mm_s: m_to_mm(s.end_effector_velocity_m_s.norm()),
             tensions_n: s.tensions_n,
             energy_j: s.energy_j,
             contacts: s.contacts,
@@ -131,7 +132,7 @@ impl Row {
     }
 
     fn json(&self) -> Value {
-        let r = |v: f64| (v * 1e6).round() / 1e6;
+        let r = round6;
         json!({
             "t_s": r(self.t_s),
             "d1_mm": r(self.command_mm[0]), "d2_mm": r(self.command_mm[1]), "d3_mm": r(self.command_mm[2]),
@@ -147,75 +148,182 @@ impl Row {
 
 const CSV_HEADER: &str = "t_s,d1_mm,d2_mm,d3_mm,l1_mm,l2_mm,l3_mm,ee_x_mm,ee_y_mm,ee_z_mm,ee_speed_mm_s,tension1_n,tension2_n,tension3_n,energy_j,contacts";
 
-/// A command schedule: `(t_s, d_mm)` rows held until the next.
-fn read_script(path: &Path) -> Result<Vec<(f64, [f64; 3])>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading script {}", path.display()))
-        .map_err(|e| invalid(format!("{e:#}")))?;
-    let mut rows = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') || (n == 0 && line.starts_with("t_s")) {
-            continue;
-        }
-        let v: Vec<f64> = line
-            .split(',')
-            .map(|c| c.trim().parse::<f64>())
-            .collect::<std::result::Result<_, _>>()
-            .map_err(|e| invalid(format!("{}:{}: {e} (expected t_s,d1_mm,d2_mm,d3_mm)", path.display(), n + 1)))?;
-        if v.len() != 4 || v.iter().any(|x| !x.is_finite()) {
-            return Err(invalid(format!(
-                "{}:{}: expected 4 finite numbers t_s,d1_mm,d2_mm,d3_mm",
-                path.display(),
-                n + 1
-            )));
-        }
-        if let Some((t, _)) = rows.last()
-            && v[0] < *t
-        {
-            return Err(invalid(format!("{}:{}: times must not decrease", path.display(), n + 1)));
-        }
-        rows.push((v[0], [v[1], v[2], v[3]]));
-    }
-    if rows.is_empty() {
-        return Err(invalid(format!("{}: no command rows", path.display())));
-    }
-    Ok(rows)
+/// Rounded to 1e-6 (of its unit) for printing.
+fn round6(v: f64) -> f64 {
+    (v * 1e6).round() / 1e6
 }
 
-/// xorshift64*: a reproducible command sequence from `--random-seed`.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
+/// The end effector's position, mm.
+fn end_effector_mm(state: &SimState) -> [f64; 3] {
+    [0, 1, 2].map(|k| m_to_mm(state.end_effector_m[k]))
 }
 
-fn sim_error(e: SimError) -> anyhow::Error {
-    match e {
-        SimError::InvalidParameter(_) => invalid(e.to_string()),
-        SimError::Origami(o) => crate::origami::lib_error(o),
-        other => anyhow::Error::new(other),
+/// `simulate`.
+pub fn simulate(mut args: SimulateArgs) -> Result<()> {
+    if let Some(p) = &args.plot {
+        crate::plot::check_path(p)?;
     }
-}
-
-fn check_command(d_mm: &[f64; 3], limit_m: &[f64; 3]) -> Result<()> {
-    for i in 0..3 {
-        if !(d_mm[i].is_finite() && d_mm[i] >= 0.0 && d_mm[i] * MM <= limit_m[i] + 1e-12) {
-            return Err(invalid(format!(
-                "tendon {} displacement {} mm is outside [0, {:.3}] mm (0 = rest length; the most is every \
-                 diagonal of its side folded, or every module flat for the central tendon)",
-                i + 1,
-                d_mm[i],
-                limit_m[i] / MM
-            )));
-        }
+    if args.stack.stack.is_none() && args.stack.modules.is_none() && args.stack.chirality.is_empty() {
+        args.stack.modules = Some(2);
+    }
+    let modules = args.stack.build()?;
+    let central = args.tendons == TendonKind::Center;
+    let (stiffness, soft) = check_flags(&args, modules.len(), central)?;
+    let mut schedule = schedule(&args, central)?;
+    let config = sim_config(&args, &modules, central)?;
+    if let Some(path) = &args.export_mjcf {
+        let xml = reconf_sim::mjcf::mjcf(&config, &stiffness, &reconf_sim::mjcf::MjcfOptions::default())
+            .map_err(lib_error)?;
+        std::fs::write(path, xml).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let mut sim = Sim::new(config).map_err(lib_error)?;
+    sim.reset(&stiffness).map_err(lib_error)?;
+    for (j, s) in soft.iter().enumerate() {
+        sim.set_rigid(j / 3, j % 3, !s).map_err(lib_error)?;
+    }
+    // Checked before a recording is opened (the run checks it again).
+    schedule.validate(&sim.command_limit()).map_err(lib_error)?;
+    let mut recorder = match &args.record {
+        Some(path) => Some(start_recording(path, &args, &modules, &stiffness, central)?),
+        None => None,
+    };
+    let (rows, report) = run(&mut sim, &mut schedule, &args, &mut recorder)?;
+    let state = sim.state();
+    if let Some(mut r) = recorder {
+        let [x, y, z] = end_effector_mm(state);
+        let note = format!("finished at t = {:.1} s, end effector ({x:.3}, {y:.3}, {z:.3}) mm", state.time_s);
+        r.log(state.time_s, Level::Info, "simulate", &note).map_err(lib_error)?;
+        report_recording(&r.finish().map_err(lib_error)?);
+    }
+    if let Some(p) = &args.plot {
+        plot(p, &rows, &modules, state)?;
+    }
+    print(&render(&args, &rows, &modules, state, report.settled)?)?;
+    if report.stopped {
+        return Err(interrupted_error());
     }
     Ok(())
+}
+
+/// Checks the flags that need the number of modules; the SVJ stiffness (3 per module) and
+/// which SVJs are soft.
+fn check_flags(args: &SimulateArgs, n: usize, central: bool) -> Result<(Vec<f64>, Vec<bool>)> {
+    let stiffness: Vec<f64> = match args.stiffness.len() {
+        0 => vec![1.0; 3 * n],
+        1 => vec![args.stiffness[0]; 3 * n],
+        l if l == 3 * n => args.stiffness.clone(),
+        l => return Err(invalid(format!("--stiffness needs 1 or {} entries (3 per module, N·m/rad), got {l}", 3 * n))),
+    };
+    if args.steps == 0 {
+        return Err(invalid("--steps must be at least 1"));
+    }
+    if args.script.is_none() && args.random_seed.is_none() && args.tendon_mm.is_empty() {
+        return Err(invalid("give the commands: --script FILE.csv, --random-seed SEED or --tendon-mm D1,D2,D3"));
+    }
+    let want = if central { 1 } else { 3 };
+    if !args.tendon_mm.is_empty() && args.tendon_mm.len() != want {
+        return Err(invalid(format!("--tendon-mm needs {want} displacement(s), got {}", args.tendon_mm.len())));
+    }
+    if !central && !args.soft.is_empty() {
+        return Err(invalid("--soft is for --tendons center (three tendons take --stiffness)"));
+    }
+    let soft: Vec<bool> = match args.soft.len() {
+        0 => vec![true; 3 * n],
+        l if l == 3 * n && args.soft.iter().all(|s| *s <= 1) => args.soft.iter().map(|s| *s == 1).collect(),
+        l => return Err(invalid(format!("--soft needs {} entries of 0 (rigid) or 1 (soft), got {l}", 3 * n))),
+    };
+    Ok((stiffness, soft))
+}
+
+/// The command schedule the flags give: `--script`, `--random-seed` or a ramp to
+/// `--tendon-mm` (checked by [`check_flags`]: one of them is given).
+fn schedule(args: &SimulateArgs, central: bool) -> Result<Schedule> {
+    if let Some(path) = &args.script {
+        let text = read_input(path, "script")?;
+        let script = Script::parse(&text).map_err(lib_error).with_context(|| path.display().to_string())?;
+        return Ok(Schedule::Script(script));
+    }
+    if let Some(seed) = args.random_seed {
+        return Ok(Schedule::RandomWalk(RandomWalk::new(seed)));
+    }
+    let d = &args.tendon_mm;
+    let goal_mm = if central { [d[0], 0.0, 0.0] } else { [d[0], d[1], d[2]] };
+    Ok(Schedule::Ramp(Ramp::new(goal_mm.map(mm_to_m))))
+}
+
+/// The simulation the flags and the stack file describe.
+fn sim_config(args: &SimulateArgs, modules: &[ModuleGeometry], central: bool) -> Result<SimConfig> {
+    let mut config = SimConfig::new(modules.to_vec());
+    for (k, (plate, link)) in args.stack.masses()?.into_iter().enumerate().take(modules.len()) {
+        if let Some(m) = plate {
+            config.masses[k].plate_mass_kg = m;
+        }
+        if let Some(m) = link {
+            config.masses[k].link_mass_kg = m;
+        }
+    }
+    config.routing = if central { Routing::Central } else { Routing::ThreeTendons };
+    config.gravity = args.gravity == OnOff::On;
+    config.payload = args.payload.then_some(Payload::THESIS);
+    config.ground = args.ground;
+    config.friction = args.friction;
+    config.tendon.max_tension_n = args.max_tension_n;
+    config.obstacles = args.stack.obstacles()?;
+    Ok(config)
+}
+
+/// Runs the schedule: a row per control step (and the start), each recorded; Ctrl-C while
+/// recording stops the run. A failed step is logged to the recording, which is finished,
+/// before its error is returned.
+fn run(
+    sim: &mut Sim,
+    schedule: &mut Schedule,
+    args: &SimulateArgs,
+    recorder: &mut Option<RunRecorder>,
+) -> Result<(Vec<Row>, RunReport)> {
+    let mut rows: Vec<Row> = Vec::with_capacity(args.steps + 1);
+    let mut record_failure: Option<anyhow::Error> = None;
+    let settings = RunSettings { steps: args.steps, settle: args.settle };
+    let result = run_observed(sim, schedule, &settings, &mut |seen, sim| {
+        rows.push(Row::of(sim));
+        let Some(r) = recorder.as_mut() else { return ControlFlow::Continue(()) };
+        record(r, seen, sim).unwrap_or_else(|e| {
+            record_failure = Some(e);
+            ControlFlow::Break(())
+        })
+    });
+    if let Some(e) = record_failure {
+        return Err(e);
+    }
+    match result {
+        Ok(report) => Ok((rows, report)),
+        Err(e) => {
+            // The recording keeps the run up to the failure, and says what failed.
+            if let Some(mut r) = recorder.take() {
+                let _ = r.log(sim.state().time_s, Level::Error, "simulate", &e.to_string());
+                let _ = r.finish();
+            }
+            Err(lib_error(e))
+        }
+    }
+}
+
+/// Records what the run shows; `Break` on Ctrl-C after a control step.
+fn record(r: &mut RunRecorder, seen: Observation, sim: &Sim) -> Result<ControlFlow<()>> {
+    r.record_sim(sim).map_err(lib_error)?;
+    let t_s = sim.state().time_s;
+    match seen {
+        Observation::Step(_) if interrupted() => {
+            r.log(t_s, Level::Warning, "simulate", "stopped by Ctrl-C").map_err(lib_error)?;
+            return Ok(ControlFlow::Break(()));
+        }
+        Observation::Settled(settled) => {
+            let note = if settled { "settled" } else { "did not settle within the step budget" };
+            r.log(t_s, Level::Info, "simulate", note).map_err(lib_error)?;
+        }
+        _ => {}
+    }
+    Ok(ControlFlow::Continue(()))
 }
 
 /// Opens the recording: run metadata, the stack file (or the stack the flags built, as a
@@ -228,26 +336,7 @@ fn start_recording(
     central: bool,
 ) -> Result<RunRecorder> {
     catch_interrupt();
-    let stack_file = match &args.stack.stack {
-        Some(p) => {
-            let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-            let name = p.file_name().map_or("stack.toml".into(), |n| n.to_string_lossy().into_owned());
-            (name, bytes)
-        }
-        None => {
-            let preset = format!("{:?}", args.stack.preset).to_lowercase();
-            let mut text =
-                format!("# The stack that reconf-cli simulate built from its flags.\npreset = \"{preset}\"\n");
-            for g in modules {
-                let c = format!("{:?}", g.chirality()).to_uppercase();
-                text.push_str(&format!(
-                    "\n[[modules]]\nchirality = \"{c}\"\nk_tube_nm_per_rad = {}\n",
-                    g.tube_stiffness()
-                ));
-            }
-            ("stack.toml".to_string(), text.into_bytes())
-        }
-    };
+    let stack_file = recorded_stack_file(args, modules)?;
     let mut metadata = std::collections::BTreeMap::new();
     let list = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
     metadata.insert("stiffness_nm_per_rad".into(), list(stiffness));
@@ -275,191 +364,62 @@ fn start_recording(
         if central { "central" } else { "three" },
         args.steps
     );
-    r.log(0.0, Level::Info, "simulate", &note).map_err(record_error)?;
+    r.log(0.0, Level::Info, "simulate", &note).map_err(lib_error)?;
     Ok(r)
 }
 
-/// `simulate`.
-pub fn simulate(mut args: SimulateArgs) -> Result<()> {
-    if let Some(p) = &args.plot {
-        crate::plot::check_path(p)?;
+/// The stack file a recording keeps (its name and text): the one given, or the stack the
+/// flags built written as one.
+fn recorded_stack_file(args: &SimulateArgs, modules: &[ModuleGeometry]) -> Result<(String, Vec<u8>)> {
+    if let Some(p) = &args.stack.stack {
+        let text = read_input(p, "stack file")?;
+        let name = p.file_name().map_or("stack.toml".into(), |n| n.to_string_lossy().into_owned());
+        return Ok((name, text.into_bytes()));
     }
-    if args.stack.stack.is_none() && args.stack.modules.is_none() && args.stack.chirality.is_empty() {
-        args.stack.modules = Some(2);
+    let preset = format!("{:?}", args.stack.preset).to_lowercase();
+    let mut text = format!("# The stack that reconf-cli simulate built from its flags.\npreset = \"{preset}\"\n");
+    for g in modules {
+        let c = format!("{:?}", g.chirality()).to_uppercase();
+        writeln!(text, "\n[[modules]]\nchirality = \"{c}\"\nk_tube_nm_per_rad = {}", g.tube_stiffness())?;
     }
-    let modules = args.stack.build()?;
-    let n = modules.len();
-    let stiffness: Vec<f64> = match args.stiffness.len() {
-        0 => vec![1.0; 3 * n],
-        1 => vec![args.stiffness[0]; 3 * n],
-        l if l == 3 * n => args.stiffness.clone(),
-        l => return Err(invalid(format!("--stiffness needs 1 or {} entries (3 per module, N·m/rad), got {l}", 3 * n))),
-    };
-    if args.steps == 0 {
-        return Err(invalid("--steps must be at least 1"));
-    }
-    if args.script.is_none() && args.random_seed.is_none() && args.tendon_mm.is_empty() {
-        return Err(invalid("give the commands: --script FILE.csv, --random-seed SEED or --tendon-mm D1,D2,D3"));
-    }
-    let central = args.tendons == TendonKind::Center;
-    let want = if central { 1 } else { 3 };
-    if !args.tendon_mm.is_empty() && args.tendon_mm.len() != want {
-        return Err(invalid(format!("--tendon-mm needs {want} displacement(s), got {}", args.tendon_mm.len())));
-    }
-    if !central && !args.soft.is_empty() {
-        return Err(invalid("--soft is for --tendons center (three tendons take --stiffness)"));
-    }
-    let soft: Vec<bool> = match args.soft.len() {
-        0 => vec![true; 3 * n],
-        l if l == 3 * n && args.soft.iter().all(|s| *s <= 1) => args.soft.iter().map(|s| *s == 1).collect(),
-        l => return Err(invalid(format!("--soft needs {} entries of 0 (rigid) or 1 (soft), got {l}", 3 * n))),
-    };
-    let script = args.script.as_deref().map(read_script).transpose()?;
-    let mut config = SimConfig::new(modules.clone());
-    for (k, (plate, link)) in args.stack.masses()?.into_iter().enumerate().take(n) {
-        if let Some(m) = plate {
-            config.masses[k].plate_mass_kg = m;
-        }
-        if let Some(m) = link {
-            config.masses[k].link_mass_kg = m;
-        }
-    }
-    config.routing = if central { Routing::Central } else { Routing::ThreeTendons };
-    config.gravity = args.gravity == OnOff::On;
-    config.payload = args.payload.then_some(Payload::THESIS);
-    config.ground = args.ground;
-    config.friction = args.friction;
-    config.tendon.max_tension_n = args.max_tension_n;
-    config.obstacles = args.stack.obstacles()?;
-    if let Some(path) = &args.export_mjcf {
-        let xml = reconf_sim::mjcf::mjcf(&config, &stiffness, &reconf_sim::mjcf::MjcfOptions::default())
-            .map_err(sim_error)?;
-        std::fs::write(path, xml).with_context(|| format!("writing {}", path.display()))?;
-    }
-    let mut sim = Sim::new(config).map_err(sim_error)?;
-    sim.reset(&stiffness).map_err(sim_error)?;
-    for (j, s) in soft.iter().enumerate() {
-        sim.set_rigid(j / 3, j % 3, !s).map_err(sim_error)?;
-    }
-    let limit = sim.command_limit();
-    if let Some(rows) = &script {
-        for (_, d) in rows {
-            check_command(d, &limit)?;
-        }
-    }
-    let hold: Option<[f64; 3]> = if args.tendon_mm.is_empty() {
-        None
-    } else {
-        let d = if central {
-            [args.tendon_mm[0], 0.0, 0.0]
-        } else {
-            [args.tendon_mm[0], args.tendon_mm[1], args.tendon_mm[2]]
-        };
-        check_command(&d, &limit)?;
-        Some(d)
-    };
-    let mut rng = args.random_seed.map(|s| Rng(s.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1));
-    let mut recorder = match &args.record {
-        Some(path) => Some(start_recording(path, &args, &modules, &stiffness, central)?),
-        None => None,
-    };
-    if let Some(r) = recorder.as_mut() {
-        r.record_sim(&sim).map_err(record_error)?;
-    }
-    let mut rows: Vec<Row> = Vec::with_capacity(args.steps + 1);
-    rows.push(Row::of(&sim));
-    let mut stopped_by_user = false;
-    let mut command = [0.0; 3];
-    let mut settled = false;
-    let control_dt = PHYSICS_DT_S * STEPS_PER_CONTROL as f64;
-    for step in 0..args.steps {
-        let t = step as f64 * control_dt;
-        if let Some(script) = &script {
-            if let Some((_, d)) = script.iter().rev().find(|(ts, _)| *ts <= t + 1e-9) {
-                command = d.map(|v| v * MM);
-            }
-        } else if let Some(rng) = rng.as_mut() {
-            for i in 0..3 {
-                command[i] = (command[i] + (2.0 * rng.uniform() - 1.0) * MM).clamp(0.0, limit[i]);
-            }
-        } else if let Some(d) = hold {
-            for i in 0..3 {
-                let goal = d[i] * MM;
-                command[i] += (goal - command[i]).clamp(-MM, MM);
-            }
-        }
-        sim.set_command(command).map_err(sim_error)?;
-        if let Err(e) = sim.control_step() {
-            // The recording keeps the run up to the failure, and says what failed.
-            if let Some(mut r) = recorder.take() {
-                let _ = r.log(sim.state().time_s, Level::Error, "simulate", &e.to_string());
-                let _ = r.finish();
-            }
-            return Err(sim_error(e));
-        }
-        rows.push(Row::of(&sim));
-        if let Some(r) = recorder.as_mut() {
-            r.record_sim(&sim).map_err(record_error)?;
-            if interrupted() {
-                stopped_by_user = true;
-                r.log(sim.state().time_s, Level::Warning, "simulate", "stopped by Ctrl-C").map_err(record_error)?;
-                break;
-            }
-        }
-        if args.settle
-            && let Some(d) = hold
-            && command.iter().zip(d).all(|(c, g)| (c - g * MM).abs() < 1e-12)
-        {
-            settled = sim.settle(args.steps - step - 1).map_err(sim_error)?;
-            rows.push(Row::of(&sim));
-            if let Some(r) = recorder.as_mut() {
-                r.record_sim(&sim).map_err(record_error)?;
-                let note = if settled { "settled" } else { "did not settle within the step budget" };
-                r.log(sim.state().time_s, Level::Info, "simulate", note).map_err(record_error)?;
-            }
-            break;
-        }
-    }
-    let state = sim.state();
-    if let Some(mut r) = recorder.take() {
-        let note = format!(
-            "finished at t = {:.1} s, end effector ({:.3}, {:.3}, {:.3}) mm",
-            state.time_s,
-            state.end_effector_m[0] / MM,
-            state.end_effector_m[1] / MM,
-            state.end_effector_m[2] / MM
-        );
-        r.log(state.time_s, Level::Info, "simulate", &note).map_err(record_error)?;
-        let summary = r.finish().map_err(record_error)?;
-        eprintln!("recorded {} messages to {} ({} bytes)", summary.messages, summary.path.display(), summary.bytes);
-    }
-    if let Some(p) = &args.plot {
-        plot(p, &rows, &modules, state)?;
-    }
-    let results = compose_chain(&modules, &state.shapes);
-    let ee_mm: [f64; 3] = [0, 1, 2].map(|k| (state.end_effector_m[k] / MM * 1e6).round() / 1e6);
-    let tensions: [f64; 3] = state.tensions_n.map(|t| (t * 1e6).round() / 1e6);
-    let final_json = json!({
-        "end_effector_mm": ee_mm,
-        "diagonals_mm": state.modules.iter().flat_map(|m| m.diagonals_m.map(|b| (b / MM * 1e6).round() / 1e6)).collect::<Vec<_>>(),
-        "svj_angles_rad": state.modules.iter().flat_map(|m| m.svj_angles_rad.map(|a| (a * 1e6).round() / 1e6)).collect::<Vec<_>>(),
-        "tensions_n": tensions,
+    Ok(("stack.toml".to_string(), text.into_bytes()))
+}
+
+/// The run's final state as JSON (`final`).
+fn final_json(state: &SimState, modules: &[ModuleGeometry], settled: bool) -> Value {
+    let results = compose_chain(modules, &state.shapes);
+    json!({
+        "end_effector_mm": end_effector_mm(state).map(round6),
+        "diagonals_mm": state.modules.iter().flat_map(|m| m.diagonals_m.map(|b| round6(m_to_mm(b)))).collect::<Vec<_>>(),
+        "svj_angles_rad": state.modules.iter().flat_map(|m| m.svj_angles_rad.map(round6)).collect::<Vec<_>>(),
+        "tensions_n": state.tensions_n.map(round6),
         "energy_j": (state.energy_j * 1e9).round() / 1e9,
         "settled": settled,
-        "link_drift_mm": state.link_drift_m / MM,
+        "link_drift_mm": m_to_mm(state.link_drift_m),
         "modules": results.iter().map(module_json).collect::<Vec<_>>(),
-    });
+    })
+}
+
+/// The output in `--format`.
+fn render(
+    args: &SimulateArgs,
+    rows: &[Row],
+    modules: &[ModuleGeometry],
+    state: &SimState,
+    settled: bool,
+) -> Result<String> {
     let mut out = String::new();
     match args.format {
         Format::Json => {
-            let doc = json!({ "steps": rows.iter().map(Row::json).collect::<Vec<_>>(), "final": final_json });
+            let steps: Vec<Value> = rows.iter().map(Row::json).collect();
+            let doc = json!({ "steps": steps, "final": final_json(state, modules, settled) });
             out = serde_json::to_string_pretty(&doc)?;
             out.push('\n');
         }
         Format::Csv => {
             out.push_str(CSV_HEADER);
             out.push('\n');
-            for r in &rows {
+            for r in rows {
                 let v = r.json();
                 let cells: Vec<String> = CSV_HEADER.split(',').map(|k| v[k].to_string()).collect();
                 out.push_str(&cells.join(","));
@@ -467,48 +427,40 @@ pub fn simulate(mut args: SimulateArgs) -> Result<()> {
             }
         }
         Format::Table => {
-            writeln!(
-                out,
-                "{:>7} {:>23} {:>23} {:>29} {:>9} {:>23}",
-                "t_s", "command_mm", "achieved_mm", "end_effector_mm", "mm/s", "tension_n"
-            )?;
-            for r in &rows {
-                writeln!(
-                    out,
-                    "{:>7.2} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.2} {:>7.2} {:>7.2}",
-                    r.t_s,
-                    r.command_mm[0],
-                    r.command_mm[1],
-                    r.command_mm[2],
-                    r.achieved_mm[0],
-                    r.achieved_mm[1],
-                    r.achieved_mm[2],
-                    r.ee_mm[0],
-                    r.ee_mm[1],
-                    r.ee_mm[2],
-                    r.ee_speed_mm_s,
-                    r.tensions_n[0],
-                    r.tensions_n[1],
-                    r.tensions_n[2]
-                )?;
-            }
-            let e = state.end_effector_m / MM;
-            writeln!(
-                out,
-                "final: end effector ({:.3}, {:.3}, {:.3}) mm, elastic energy {:.6} J{}",
-                e.x,
-                e.y,
-                e.z,
-                state.energy_j,
-                if args.settle { if settled { ", settled" } else { ", NOT settled within --steps" } } else { "" }
-            )?;
+            let settle_note = match (args.settle, settled) {
+                (false, _) => "",
+                (true, true) => ", settled",
+                (true, false) => ", NOT settled within --steps",
+            };
+            table(&mut out, rows, state, settle_note)?;
         }
     }
-    print(&out)?;
-    if stopped_by_user {
-        return Err(crate::output::interrupted_error());
+    Ok(out)
+}
+
+/// The table: a line per row, then the final state.
+fn table(out: &mut String, rows: &[Row], state: &SimState, settle_note: &str) -> std::fmt::Result {
+    writeln!(
+        out,
+        "{:>7} {:>23} {:>23} {:>29} {:>9} {:>23}",
+        "t_s", "command_mm", "achieved_mm", "end_effector_mm", "mm/s", "tension_n"
+    )?;
+    for r in rows {
+        let ([c1, c2, c3], [a1, a2, a3], [x, y, z], [t1, t2, t3]) =
+            (r.command_mm, r.achieved_mm, r.ee_mm, r.tensions_n);
+        writeln!(
+            out,
+            "{:>7.2} {c1:>7.3} {c2:>7.3} {c3:>7.3} {a1:>7.3} {a2:>7.3} {a3:>7.3} {x:>9.3} {y:>9.3} {z:>9.3} {:>9.3} \
+             {t1:>7.2} {t2:>7.2} {t3:>7.2}",
+            r.t_s, r.ee_speed_mm_s
+        )?;
     }
-    Ok(())
+    let [x, y, z] = end_effector_mm(state);
+    writeln!(
+        out,
+        "final: end effector ({x:.3}, {y:.3}, {z:.3}) mm, elastic energy {:.6} J{settle_note}",
+        state.energy_j
+    )
 }
 
 /// Top: the end-effector track (front and top views) and the tensions against time; bottom:
@@ -520,8 +472,8 @@ fn plot(path: &Path, rows: &[Row], modules: &[ModuleGeometry], state: &SimState)
         let root = SVGBackend::with_string(&mut svg, (1200, 900)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (upper, lower) = root.split_vertically(420);
-        let ee = [0, 1, 2].map(|k| state.end_effector_m[k] / MM);
-        crate::origami::draw_stack_on(&lower, modules, &state.shapes, ee)?;
+        let ee = end_effector_mm(state);
+        crate::stack_plot::draw_stack_on(&lower, modules, &state.shapes, ee)?;
         let panels = upper.split_evenly((1, 3));
         let span = |f: &dyn Fn(&Row) -> f64| {
             let lo = rows.iter().map(f).fold(f64::INFINITY, f64::min);

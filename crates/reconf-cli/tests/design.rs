@@ -2,7 +2,7 @@
 //! `solve-shape`, the path, the plot, and exit codes.
 
 mod common;
-use common::{cli, floats, json, temp_file};
+use common::{JSON, cli, floats, json, temp_file, three_tendons};
 
 #[test]
 fn two_module_design_has_the_documented_keys_and_solve_shape_agrees() {
@@ -42,19 +42,7 @@ fn two_module_design_has_the_documented_keys_and_solve_shape_agrees() {
     assert_eq!(floats(&path[4]), floats(&d["tendon_mm"]));
     let s: Vec<String> = floats(&d["stiffness"]).iter().map(|v| format!("{v}")).collect();
     let t: Vec<String> = floats(&d["tendon_mm"]).iter().map(|v| format!("{v}")).collect();
-    let shape = json(&[
-        "solve-shape",
-        "--modules",
-        "2",
-        "--tendons",
-        "three",
-        "--stiffness",
-        &s.join(","),
-        "--tendon-mm",
-        &t.join(","),
-        "--format",
-        "json",
-    ]);
+    let shape = json(&three_tendons(&["--modules", "2"], &s.join(","), &t.join(","), JSON));
     let ee = floats(&shape["end_effector_mm"]);
     let goal = [-50.0, 0.0, 70.0];
     let err = (0..3).map(|i| (ee[i] - goal[i]).powi(2)).sum::<f64>().sqrt();

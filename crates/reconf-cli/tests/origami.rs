@@ -4,7 +4,7 @@
 use serde_json::Value;
 
 mod common;
-use common::{cli, floats, json, temp_file};
+use common::{JSON, cli, floats, json, temp_file, three_tendons};
 
 const STACK: &str = r#"
 [[modules]]
@@ -18,19 +18,7 @@ k_tube_nm_per_rad = 0.0
 #[test]
 fn three_tendon_json_fields() {
     let stack = temp_file("stack.toml", STACK);
-    let v = json(&[
-        "solve-shape",
-        "--stack",
-        stack.to_str().expect("path"),
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1,1.5,2,0.8,1,1.2",
-        "--tendon-mm",
-        "6,0,-1",
-        "--format",
-        "json",
-    ]);
+    let v = json(&three_tendons(&["--stack", stack.to_str().expect("path")], "1,1.5,2,0.8,1,1.2", "6,0,-1", JSON));
     let b = floats(&v["diagonals_mm"]);
     assert_eq!(b.len(), 6);
     // Eq. 4.11 with equality on the pulled side: b1 + b4 = 2 * 52.752 - 6.
@@ -105,14 +93,8 @@ fn enumerate_shapes_counts_8_to_the_n() {
 fn bad_input_exit_codes() {
     assert_eq!(cli(&["solve-shape", "--soft", "1,1", "--tendon-mm", "3"]).status.code(), Some(2));
     assert_eq!(cli(&["solve-shape", "--soft", "1,1,1", "--tendon-mm", "60"]).status.code(), Some(3));
-    assert_eq!(
-        cli(&["solve-shape", "--tendons", "three", "--stiffness", "1,0,1", "--tendon-mm", "1,0,0"]).status.code(),
-        Some(2)
-    );
-    assert_eq!(
-        cli(&["solve-shape", "--tendons", "three", "--stiffness", "1,1,1", "--tendon-mm", "nan,0,0"]).status.code(),
-        Some(2)
-    );
+    assert_eq!(cli(&three_tendons(&[], "1,0,1", "1,0,0", &[])).status.code(), Some(2));
+    assert_eq!(cli(&three_tendons(&[], "1,1,1", "nan,0,0", &[])).status.code(), Some(2));
     let bad = temp_file("bad.toml", "[[modules]]\nchirality = \"up\"\n");
     assert_eq!(
         cli(&["solve-shape", "--stack", bad.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "1"])
@@ -182,36 +164,12 @@ half_extents_mm = [2, 30, 30]
 "#,
     );
     let path = stack.to_str().expect("path");
-    let rest = json(&[
-        "solve-shape",
-        "--stack",
-        path,
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1,1,1,1,1,1",
-        "--tendon-mm",
-        "0,0,0",
-        "--format",
-        "json",
-    ]);
+    let rest = json(&three_tendons(&["--stack", path], "1,1,1,1,1,1", "0,0,0", JSON));
     assert_eq!(rest["collision"], false);
     let d = rest["min_obstacle_distance_mm"].as_f64().expect("distance");
     assert!(d > 5.0 && d < 15.0, "{d}");
     // Pulling tendon 1 hard bends the stack towards -x, through the wall at x = -25 mm.
-    let bent = json(&[
-        "solve-shape",
-        "--stack",
-        path,
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1,1,1,1,1,1",
-        "--tendon-mm",
-        "30,0,0",
-        "--format",
-        "json",
-    ]);
+    let bent = json(&three_tendons(&["--stack", path], "1,1,1,1,1,1", "30,0,0", JSON));
     assert!(floats(&bent["end_effector_mm"])[0] < -10.0);
     assert_eq!(bent["collision"], true);
     assert_eq!(bent["min_obstacle_distance_mm"], 0.0);
@@ -240,51 +198,17 @@ fn snapshots_of_help_and_table_output() {
 #[test]
 fn tendons_that_cannot_pull_further_stop_and_say_why() {
     // Three tendons: every result carries the achieved displacements and the blocked list.
-    let v = json(&[
-        "solve-shape",
-        "--modules",
-        "2",
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1,1,1,2,2,2",
-        "--tendon-mm",
-        "30,10,0",
-        "--format",
-        "json",
-    ]);
+    let v = json(&three_tendons(&["--modules", "2"], "1,1,1,2,2,2", "30,10,0", JSON));
     assert_eq!(floats(&v["tendon_mm_achieved"]), vec![30.0, 10.0, 0.0]);
     assert_eq!(v["blocked"], serde_json::json!([null, null, null]));
     assert_eq!(v["snap"], serde_json::json!(false));
     // The static reach is reachable (every facet on side 1 folded); beyond it, exit 3.
     let reach = 2.0 * (52.751982 - 1.215_7);
     let at = format!("{:.3},0,0", reach - 0.01);
-    let v = json(&[
-        "solve-shape",
-        "--modules",
-        "2",
-        "--tendons",
-        "three",
-        "--tendon-mm",
-        &at,
-        "--stiffness",
-        "1,1,1,1,1,1",
-        "--format",
-        "json",
-    ]);
+    let v = json(&three_tendons(&["--modules", "2"], "1,1,1,1,1,1", &at, JSON));
     assert_eq!(v["blocked"], serde_json::json!([null, null, null]));
     let beyond = format!("{:.3},0,0", reach + 1.0);
-    let out = cli(&[
-        "solve-shape",
-        "--modules",
-        "2",
-        "--tendons",
-        "three",
-        "--tendon-mm",
-        &beyond,
-        "--stiffness",
-        "1,1,1,1,1,1",
-    ]);
+    let out = cli(&three_tendons(&["--modules", "2"], "1,1,1,1,1,1", &beyond, &[]));
     assert_eq!(out.status.code(), Some(3));
     // Center tendon: a slant ends at about 5.9 mm; a 20 mm pull stops there, exit 0.
     let v = json(&[

@@ -2,11 +2,7 @@
 //! implausible parameters.
 
 mod common;
-use common::{cli, json, temp_file};
-
-fn stderr(out: &std::process::Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use common::{JSON, cli, json, stderr, temp_file, three_tendons};
 
 const PNG_MAGIC: &[u8] = b"\x89PNG\r\n\x1a\n";
 
@@ -51,19 +47,7 @@ fn numeric_flags_take_negative_values() {
         assert!(err.contains("-5"), "{err}");
     }
     // Negative is valid for a tendon (a released tendon) and for angles.
-    let v = json(&[
-        "solve-shape",
-        "--modules",
-        "1",
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1,1,1",
-        "--tendon-mm",
-        "-5,0,0",
-        "--format",
-        "json",
-    ]);
+    let v = json(&three_tendons(&["--modules", "1"], "1,1,1", "-5,0,0", JSON));
     assert_eq!(v["tendon_mm_achieved"][0], -5.0);
     assert_eq!(v["slack"], serde_json::json!([true, true, true]));
     let out = cli(&["forward-el", "--theta-in-deg", "-30", "--lc-mm", "25"]);
@@ -77,17 +61,7 @@ fn huge_values_print_readably_in_errors() {
     assert_eq!(out.status.code(), Some(2));
     assert!(err.contains("1e300 mm"), "{err}");
     assert!(err.len() < 300, "{err}");
-    let out = cli(&[
-        "solve-shape",
-        "--modules",
-        "1",
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1,1,1",
-        "--tendon-mm",
-        "1e300,0,0",
-    ]);
+    let out = cli(&three_tendons(&["--modules", "1"], "1,1,1", "1e300,0,0", &[]));
     assert_eq!(out.status.code(), Some(3));
     assert!(stderr(&out).contains("1e300 mm"), "{}", stderr(&out));
 }
@@ -111,17 +85,7 @@ fn implausible_parameters_are_refused() {
     let offset = temp_file("offset.toml", "[[modules]]\nchirality = \"CW\"\nplate_offset_mm = 5e6\n");
     let out = cli(&["solve-shape", "--stack", offset.to_str().expect("path"), "--soft", "1,1,1", "--tendon-mm", "3"]);
     assert_eq!(out.status.code(), Some(2));
-    let out = cli(&[
-        "solve-shape",
-        "--modules",
-        "1",
-        "--tendons",
-        "three",
-        "--stiffness",
-        "1e300,1,1",
-        "--tendon-mm",
-        "1,0,0",
-    ]);
+    let out = cli(&three_tendons(&["--modules", "1"], "1e300,1,1", "1,0,0", &[]));
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("N·m/rad"), "{}", stderr(&out));
 }

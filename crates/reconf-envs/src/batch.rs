@@ -39,7 +39,9 @@ impl Batch {
         if n == 0 || n > 4096 {
             return Err(invalid(format!("num_envs = {n}: give 1 to 4096")));
         }
+        // In parallel: building an environment can take a while (the quadruped's set-up).
         let slots = (0..n)
+            .into_par_iter()
             .map(|_| {
                 let env = Env::new(config.clone())?;
                 let k = env.observation_len();
@@ -103,17 +105,23 @@ impl Batch {
         s.env.reset(seed, stiffness, goal_mm, &mut s.obs)
     }
 
-    /// Steps every environment with its row of `actions` (`n x 3`, row-major), in parallel;
-    /// an environment whose episode ends is reset at once (see [`Slot`]).
+    /// Length of each environment's action.
+    pub fn action_len(&self) -> usize {
+        self.slots[0].env.action_len()
+    }
+
+    /// Steps every environment with its row of `actions` (`n x action_len`, row-major), in
+    /// parallel; an environment whose episode ends is reset at once (see [`Slot`]).
     pub fn step(&mut self, actions: &[f64]) -> Result<()> {
-        if actions.len() != 3 * self.slots.len() {
+        let k = self.action_len();
+        if actions.len() != k * self.slots.len() {
             return Err(invalid(format!(
-                "actions: {} numbers for {} environments x 3",
+                "actions: {} numbers for {} environments x {k}",
                 actions.len(),
                 self.slots.len()
             )));
         }
-        self.slots.par_iter_mut().zip(actions.par_chunks(3)).try_for_each(|(s, a)| {
+        self.slots.par_iter_mut().zip(actions.par_chunks(k)).try_for_each(|(s, a)| {
             s.result = s.env.step(a, &mut s.obs)?;
             s.done = s.result.terminated || s.result.truncated;
             if s.done {
@@ -123,6 +131,7 @@ impl Batch {
                 s.end.length = length;
                 s.end.success = s.result.success;
                 s.end.final_distance_mm = s.result.distance_mm;
+                s.end.final_forward_mm = s.result.forward_mm;
                 s.end.design_raw.clear();
                 s.end.design_raw.extend_from_slice(s.env.design_raw());
                 s.end.stiffness.clear();

@@ -1,19 +1,22 @@
 //! One environment: a task, its seeded random stream, its design distribution and the
-//! book-keeping of the episode (step count, return, the design and goal it was drawn with).
+//! book-keeping of the episode (step count, return, truncation at the step limit, the design
+//! and goal it was drawn with). A task only `start`s and `advance`s.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use reconf_units::m_to_mm;
 use serde::Deserialize;
 
 use reconf_origami::collision::Obstacle;
 use reconf_origami::{ModuleGeometry, ModuleShape};
 use reconf_sim::Payload;
 
-use crate::design::DesignDistribution;
+use crate::design::{DesignDistribution, DesignSpace};
 use crate::kinematic::{KinematicReach, KinematicReachConfig};
+use crate::locomotion::LocomotionTask;
 use crate::physics::{PhysicsReach, PhysicsReachConfig};
-use crate::{EnvError, MAX_TERMS, Result, STIFFNESS_BOUNDS, invalid};
+use crate::{EnvError, MAX_ACTIONS, MAX_TERMS, Result, invalid};
 
 /// Which task, with its settings.
 #[derive(Debug, Clone, Deserialize)]
@@ -23,6 +26,19 @@ pub enum TaskConfig {
     Kinematic(KinematicReachConfig),
     /// Section 4.3.
     Physics(PhysicsReachConfig),
+    /// Section 2.4's quadruped walking under a policy (`reconf/QuadrupedLocomotion-v0`).
+    Locomotion(reconf_robot::LocomotionConfig),
+}
+
+/// Which task an environment runs (what its steps report beyond the common result).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskKind {
+    /// [`KinematicReach`].
+    Kinematic,
+    /// [`PhysicsReach`].
+    Physics,
+    /// The quadruped's locomotion.
+    Locomotion,
 }
 
 /// What one step of a task returns to [`Env`].
@@ -33,6 +49,7 @@ pub(crate) struct TaskStep {
     pub success: bool,
     pub collision: bool,
     pub distance_mm: f64,
+    pub forward_mm: f64,
     pub contact: Option<String>,
 }
 
@@ -40,6 +57,7 @@ pub(crate) struct TaskStep {
 enum Task {
     Kinematic(Box<KinematicReach>),
     Physics(Box<PhysicsReach>),
+    Locomotion(Box<LocomotionTask>),
 }
 
 macro_rules! task {
@@ -47,6 +65,7 @@ macro_rules! task {
         match $self {
             Task::Kinematic($t) => $e,
             Task::Physics($t) => $e,
+            Task::Locomotion($t) => $e,
         }
     };
 }
@@ -66,8 +85,11 @@ pub struct StepResult {
     pub success: bool,
     /// A collision at this step (kinematic task).
     pub collision: bool,
-    /// Distance from the end effector to the goal, mm.
+    /// Distance from the end effector to the goal, mm (reach tasks; 0 for locomotion).
     pub distance_mm: f64,
+    /// Forward travel of the walking robot since the episode started, mm (locomotion; 0 for
+    /// the reach tasks; NaN after a model failure).
+    pub forward_mm: f64,
     /// Why the model failed, when it did (the step is then truncated with zero reward).
     pub error: Option<String>,
     /// What collided, when something did (part and obstacle, base plane or other part).
@@ -116,9 +138,10 @@ pub struct Episode {
     pub ret: f64,
     /// Steps taken.
     pub length: usize,
-    /// The design's raw Gaussian sample (for the score function), N·m/rad.
+    /// The design's raw Gaussian sample (for the score function).
     pub design_raw: Vec<f64>,
-    /// The stiffness the episode ran with (the sample clipped to the bounds), N·m/rad.
+    /// The design the episode ran with (the sample clipped to the bounds; the reach tasks'
+    /// SVJ stiffnesses, N·m/rad).
     pub stiffness: Vec<f64>,
     /// The goal, mm.
     pub goal_mm: [f64; 3],
@@ -126,6 +149,8 @@ pub struct Episode {
     pub success: bool,
     /// Distance to the goal at the last step, mm.
     pub final_distance_mm: f64,
+    /// Forward travel at the last step, mm (locomotion).
+    pub final_forward_mm: f64,
 }
 
 /// One environment. Seeding: [`Env::reset`] with a seed restarts the random stream (goal and
@@ -134,6 +159,7 @@ pub struct Episode {
 pub struct Env {
     task: Task,
     rng: ChaCha8Rng,
+    space: DesignSpace,
     design: DesignDistribution,
     design_raw: Vec<f64>,
     stiffness: Vec<f64>,
@@ -143,6 +169,7 @@ pub struct Env {
     running: bool,
     last_success: bool,
     last_distance_mm: f64,
+    last_forward_mm: f64,
 }
 
 impl Env {
@@ -151,13 +178,16 @@ impl Env {
         let task = match config {
             TaskConfig::Kinematic(c) => Task::Kinematic(Box::new(KinematicReach::new(c)?)),
             TaskConfig::Physics(c) => Task::Physics(Box::new(PhysicsReach::new(c)?)),
+            TaskConfig::Locomotion(c) => Task::Locomotion(Box::new(LocomotionTask::new(c)?)),
         };
         let default = task!(&task, t => t.default_stiffness().to_vec());
+        let space = task!(&task, t => t.design_space());
         let goal_m = task!(&task, t => t.nominal_goal_m());
         Ok(Self {
-            design: DesignDistribution::fixed(&default)?,
+            design: DesignDistribution::fixed_within(&space, &default)?,
             design_raw: default.clone(),
             stiffness: default,
+            space,
             task,
             rng: ChaCha8Rng::seed_from_u64(0),
             goal_m,
@@ -166,7 +196,30 @@ impl Env {
             running: false,
             last_success: false,
             last_distance_mm: f64::NAN,
+            last_forward_mm: 0.0,
         })
+    }
+
+    /// Which task this is.
+    pub fn kind(&self) -> TaskKind {
+        match self.task {
+            Task::Kinematic(_) => TaskKind::Kinematic,
+            Task::Physics(_) => TaskKind::Physics,
+            Task::Locomotion(_) => TaskKind::Locomotion,
+        }
+    }
+
+    /// The walking robot, for a locomotion environment (recording, drawing).
+    pub fn locomotion(&self) -> Option<&reconf_robot::Locomotion> {
+        match &self.task {
+            Task::Locomotion(t) => Some(t.task()),
+            _ => None,
+        }
+    }
+
+    /// Length of the action vector (entries in [-1, 1]).
+    pub fn action_len(&self) -> usize {
+        task!(&self.task, t => t.action_len())
     }
 
     /// Length of the observation vector.
@@ -184,9 +237,19 @@ impl Env {
         task!(&self.task, t => t.term_names())
     }
 
-    /// Number of SVJ stiffnesses (3 per module).
+    /// Number of design entries (the reach tasks: SVJ stiffnesses, 3 per module).
     pub fn design_len(&self) -> usize {
-        self.stiffness.len()
+        self.space.len()
+    }
+
+    /// The design's entries: names and bounds.
+    pub fn design_space(&self) -> &DesignSpace {
+        &self.space
+    }
+
+    /// The design an episode runs with when none is drawn or given.
+    pub fn default_design(&self) -> &[f64] {
+        task!(&self.task, t => t.default_stiffness())
     }
 
     /// Step limit of an episode.
@@ -196,12 +259,12 @@ impl Env {
 
     /// The nominal goal, mm.
     pub fn nominal_goal_mm(&self) -> [f64; 3] {
-        task!(&self.task, t => t.nominal_goal_m()).map(|x| x * 1e3)
+        task!(&self.task, t => t.nominal_goal_m()).map(m_to_mm)
     }
 
     /// The present goal, mm.
     pub fn goal_mm(&self) -> [f64; 3] {
-        self.goal_m.map(|x| x * 1e3)
+        self.goal_m.map(m_to_mm)
     }
 
     /// The success radius about the goal, m.
@@ -220,7 +283,7 @@ impl Env {
         v
     }
 
-    /// The stiffness the present episode runs with, N·m/rad.
+    /// The design the present episode runs with (the reach tasks: SVJ stiffnesses, N·m/rad).
     pub fn stiffness(&self) -> &[f64] {
         &self.stiffness
     }
@@ -230,14 +293,35 @@ impl Env {
         &self.design
     }
 
-    /// Replaces the design distribution (takes effect at the next reset).
+    /// A distribution over this task's design (its bounds), checked.
+    pub fn design_distribution(
+        &self,
+        mean: Vec<f64>,
+        std: Vec<f64>,
+        goal_gain: Vec<f64>,
+    ) -> Result<DesignDistribution> {
+        DesignDistribution::within(&self.space, mean, std, goal_gain)
+    }
+
+    /// Replaces the design distribution (takes effect at the next reset). It must be over
+    /// this task's design (its length and bounds); a task without a goal takes no goal gain.
     pub fn set_design(&mut self, design: DesignDistribution) -> Result<()> {
-        if design.len() != self.stiffness.len() {
+        if design.len() != self.space.len() {
             return Err(invalid(format!(
-                "design distribution of {} entries for {} SVJs",
+                "design distribution of {} entries for a design of {}",
                 design.len(),
-                self.stiffness.len()
+                self.space.len()
             )));
+        }
+        if design.bounds != self.space.bounds() {
+            return Err(invalid(format!(
+                "design distribution within {:?}: this task's bounds are {:?}",
+                design.bounds,
+                self.space.bounds()
+            )));
+        }
+        if !task!(&self.task, t => t.has_goal()) && design.goal_gain.iter().any(|w| *w != 0.0) {
+            return Err(invalid("this task has no goal: goal_gain must be zero"));
         }
         self.design = design;
         Ok(())
@@ -253,6 +337,7 @@ impl Env {
             goal_mm: self.goal_mm(),
             success: self.last_success,
             final_distance_mm: self.last_distance_mm,
+            final_forward_mm: self.last_forward_mm,
         }
     }
 
@@ -267,8 +352,8 @@ impl Env {
     }
 
     /// Starts an episode and writes its first observation into `obs`. `seed` restarts the
-    /// random stream; `stiffness` (N·m/rad, within 0.4-2.5) replaces the design draw; `goal_mm`
-    /// replaces the goal draw.
+    /// random stream; `stiffness` (the design: for the reach tasks N·m/rad within
+    /// [`crate::STIFFNESS_BOUNDS`]) replaces the design draw; `goal_mm` replaces the goal draw.
     pub fn reset(
         &mut self,
         seed: Option<u64>,
@@ -286,6 +371,9 @@ impl Env {
         // radius from the cube root of a uniform draw).
         let mut x = [0.0; 3];
         self.goal_m = match goal_mm {
+            Some(_) if !task!(&self.task, t => t.has_goal()) => {
+                return Err(invalid("this task has no goal: give no goal_mm"));
+            }
             Some(g) => {
                 if g.iter().any(|v| !v.is_finite() || v.abs() > 1e4) {
                     return Err(invalid(format!("goal {g:?} mm: must be finite and within 10 m")));
@@ -314,19 +402,7 @@ impl Env {
         }
         match stiffness {
             Some(s) => {
-                if s.len() != self.stiffness.len() {
-                    return Err(invalid(format!(
-                        "stiffness has {} entries: this arm has {} SVJs (3 per module, N·m/rad)",
-                        s.len(),
-                        self.stiffness.len()
-                    )));
-                }
-                let [lo, hi] = STIFFNESS_BOUNDS;
-                for (j, v) in s.iter().enumerate() {
-                    if !v.is_finite() || *v < lo || *v > hi {
-                        return Err(invalid(format!("stiffness[{j}] = {v} N·m/rad: the design range is [{lo}, {hi}]")));
-                    }
-                }
+                self.space.check(s)?;
                 self.stiffness.copy_from_slice(s);
                 self.design_raw.copy_from_slice(s);
             }
@@ -339,6 +415,7 @@ impl Env {
         self.ret = 0.0;
         self.running = true;
         self.last_success = false;
+        self.last_forward_mm = 0.0;
         self.last_distance_mm = task!(&self.task, t => t.distance_m(goal)) * 1e3;
         task!(&self.task, t => t.observe(stiff, goal, obs));
         Ok(())
@@ -352,17 +429,22 @@ impl Env {
         Ok(())
     }
 
-    /// One step with `action` (three entries in [-1, 1]; values outside are clipped, non-finite
-    /// ones refused); writes the next observation into `obs`.
+    /// One step with `action` ([`Self::action_len`] entries in [-1, 1]; values outside are
+    /// clipped, non-finite ones refused); writes the next observation into `obs`.
     pub fn step(&mut self, action: &[f64], obs: &mut [f64]) -> Result<StepResult> {
         self.check_obs(obs)?;
         if !self.running {
             return Err(EnvError::NotReset);
         }
-        if action.len() != 3 || action.iter().any(|a| !a.is_finite()) {
-            return Err(invalid(format!("action {action:?}: give three finite numbers in [-1, 1]")));
+        let n = self.action_len();
+        if action.len() != n || action.iter().any(|a| !a.is_finite()) {
+            return Err(invalid(format!("action {action:?}: give {n} finite numbers in [-1, 1]")));
         }
-        let a = [0, 1, 2].map(|i| action[i].clamp(-1.0, 1.0));
+        let mut clipped = [0.0; MAX_ACTIONS];
+        for (c, a) in clipped.iter_mut().zip(action) {
+            *c = a.clamp(-1.0, 1.0);
+        }
+        let a = &clipped[..n];
         let goal = self.goal_m;
         let out = task!(&mut self.task, t => t.advance(a, &self.stiffness, goal));
         self.step += 1;
@@ -376,12 +458,14 @@ impl Env {
                 success: s.success,
                 collision: s.collision,
                 distance_mm: s.distance_mm,
+                forward_mm: s.forward_mm,
                 error: None,
                 contact: s.contact,
             },
             Err(e) => StepResult {
                 truncated: true,
                 distance_mm: self.last_distance_mm,
+                forward_mm: f64::NAN,
                 error: Some(e),
                 ..StepResult::default()
             },
@@ -389,6 +473,7 @@ impl Env {
         self.ret += result.reward;
         self.last_success = result.success;
         self.last_distance_mm = result.distance_mm;
+        self.last_forward_mm = result.forward_mm;
         self.running = !(result.terminated || result.truncated);
         let stiff = &self.stiffness;
         task!(&self.task, t => t.observe(stiff, goal, obs));

@@ -26,8 +26,9 @@
 //!   end effector.
 
 use reconf_origami::collision::{ChainCollider, DEFAULT_LINK_RADIUS, Obstacle};
-use reconf_origami::geometry::{DEFAULT_TUBE_STIFFNESS, MM, alternating_stack};
+use reconf_origami::geometry::{DEFAULT_TUBE_STIFFNESS, alternating_stack};
 use reconf_origami::{Method, ThreeTendonSolution, ThreeTendonSolver};
+use reconf_units::M_PER_MM;
 use serde::Deserialize;
 
 use crate::env::TaskStep;
@@ -108,7 +109,7 @@ impl Default for KinematicReachConfig {
             obstacle_2_y_mm: [-100.0, 100.0],
             obstacle_2_z_mm: [135.0, 200.0],
             wall_thickness_mm: 1.0,
-            link_radius_mm: DEFAULT_LINK_RADIUS / MM,
+            link_radius_mm: DEFAULT_LINK_RADIUS / M_PER_MM,
             base_plane: true,
             self_collision: true,
             max_step_mm: 5.0,
@@ -134,8 +135,8 @@ fn wall(x_mm: f64, y: [f64; 2], z: [f64; 2], t_mm: f64) -> Result<Obstacle> {
         )));
     }
     Ok(Obstacle::Cuboid {
-        centre: [(x_mm - 0.5 * t_mm) * MM, 0.5 * (y[0] + y[1]) * MM, 0.5 * (z[0] + z[1]) * MM],
-        half_extents: [0.5 * t_mm * MM, 0.5 * (y[1] - y[0]) * MM, 0.5 * (z[1] - z[0]) * MM],
+        centre: [(x_mm - 0.5 * t_mm) * M_PER_MM, 0.5 * (y[0] + y[1]) * M_PER_MM, 0.5 * (z[0] + z[1]) * M_PER_MM],
+        half_extents: [0.5 * t_mm * M_PER_MM, 0.5 * (y[1] - y[0]) * M_PER_MM, 0.5 * (z[1] - z[0]) * M_PER_MM],
         euler_xyz: [0.0; 3],
     })
 }
@@ -188,8 +189,8 @@ impl KinematicReach {
         if c.obstacle_2 {
             obstacles.push(wall(c.obstacle_2_x_mm, c.obstacle_2_y_mm, c.obstacle_2_z_mm, c.wall_thickness_mm)?);
         }
-        let collider =
-            ChainCollider::new(&modules, &obstacles, c.link_radius_mm * MM).map_err(|e| invalid(e.to_string()))?;
+        let collider = ChainCollider::new(&modules, &obstacles, c.link_radius_mm * M_PER_MM)
+            .map_err(|e| invalid(e.to_string()))?;
         let solver = ThreeTendonSolver::try_new(modules).map_err(|e| invalid(e.to_string()))?;
         let default_stiffness = crate::design::default_stiffness(&c.stiffness, c.modules)?;
         Ok(Self {
@@ -208,12 +209,24 @@ impl KinematicReach {
         &self.default_stiffness
     }
 
+    pub(crate) fn design_space(&self) -> crate::design::DesignSpace {
+        crate::design::DesignSpace::stiffness(self.default_stiffness.len())
+    }
+
+    pub(crate) fn has_goal(&self) -> bool {
+        true
+    }
+
+    pub(crate) fn action_len(&self) -> usize {
+        3
+    }
+
     pub(crate) fn nominal_goal_m(&self) -> [f64; 3] {
-        self.config.goal_mm.map(|v| v * MM)
+        self.config.goal_mm.map(|v| v * M_PER_MM)
     }
 
     pub(crate) fn goal_radius_m(&self) -> f64 {
-        self.config.goal_radius_mm * MM
+        self.config.goal_radius_mm * M_PER_MM
     }
 
     pub(crate) fn max_steps(&self) -> usize {
@@ -258,12 +271,13 @@ impl KinematicReach {
 
     pub(crate) fn advance(
         &mut self,
-        action: [f64; 3],
+        action: &[f64],
         stiffness: &[f64],
         goal: [f64; 3],
     ) -> std::result::Result<TaskStep, String> {
         let c = &self.config;
-        let d = [0, 1, 2].map(|i| (self.displacement[i] + action[i] * c.max_step_mm * MM).clamp(0.0, self.reach[i]));
+        let d =
+            [0, 1, 2].map(|i| (self.displacement[i] + action[i] * c.max_step_mm * M_PER_MM).clamp(0.0, self.reach[i]));
         if c.block_on_collision {
             self.previous.clone_from(&self.solution);
         }
@@ -276,7 +290,7 @@ impl KinematicReach {
             self.collider.update(self.solution.shapes()).map_err(|e| e.to_string())?;
         }
         self.displacement = self.solution.achieved;
-        let dist_mm = self.distance_m(goal) / MM;
+        let dist_mm = self.distance_m(goal) / M_PER_MM;
         let success = !collision && dist_mm < c.success_mm;
         let mut terms = [0.0; MAX_TERMS];
         terms[0] = if collision { -c.collision_penalty } else { 0.0 };
@@ -289,12 +303,13 @@ impl KinematicReach {
             success,
             collision,
             distance_mm: dist_mm,
+            forward_mm: 0.0,
             contact: hit.map(|h| format!("{:?} against {:?}", h.part, h.with)),
         })
     }
 
     pub(crate) fn success_radius_m(&self) -> f64 {
-        self.config.success_mm * MM
+        self.config.success_mm * M_PER_MM
     }
 
     pub(crate) fn view(&self) -> crate::EnvView<'_> {
@@ -316,15 +331,15 @@ impl KinematicReach {
 
     pub(crate) fn observe(&self, stiffness: &[f64], goal: [f64; 3], obs: &mut [f64]) {
         let n = self.config.modules;
-        obs[..3].copy_from_slice(&self.displacement.map(|v| v / MM));
+        obs[..3].copy_from_slice(&self.displacement.map(|v| v / M_PER_MM));
         obs[3..3 + 3 * n].copy_from_slice(stiffness);
         for (o, b) in obs[3 + 3 * n..3 + 6 * n].iter_mut().zip(&self.solution.diagonals) {
-            *o = b / MM;
+            *o = b / M_PER_MM;
         }
         let k = 3 + 6 * n;
         for i in 0..3 {
-            obs[k + i] = self.solution.end_effector[i] / MM;
-            obs[k + 3 + i] = goal[i] / MM;
+            obs[k + i] = self.solution.end_effector[i] / M_PER_MM;
+            obs[k + 3 + i] = goal[i] / M_PER_MM;
         }
     }
 }

@@ -17,9 +17,10 @@
 //! * the orientation of a top plate is its X-Y-Z Euler angles (roll, pitch, yaw as the
 //!   prototype's IMUs report them), rad.
 
-use reconf_origami::geometry::{DEFAULT_TUBE_STIFFNESS, MM, alternating_stack};
+use reconf_origami::geometry::{DEFAULT_TUBE_STIFFNESS, alternating_stack};
 use reconf_sim::config::{PHYSICS_DT_S, STEPS_PER_CONTROL};
 use reconf_sim::{Payload, Sim, SimConfig};
+use reconf_units::M_PER_MM;
 use serde::Deserialize;
 
 use crate::env::TaskStep;
@@ -181,8 +182,8 @@ impl PhysicsReach {
         let rest = sim.state().tendon_rest_m;
         let limit = sim.command_limit();
         Ok(Self {
-            goal_m: goal_mm.map(|v| v * MM),
-            success_m: success_mm * MM,
+            goal_m: goal_mm.map(|v| v * M_PER_MM),
+            success_m: success_mm * M_PER_MM,
             desired: rest,
             rest,
             limit,
@@ -199,12 +200,24 @@ impl PhysicsReach {
         &self.default_stiffness
     }
 
+    pub(crate) fn design_space(&self) -> crate::design::DesignSpace {
+        crate::design::DesignSpace::stiffness(self.default_stiffness.len())
+    }
+
+    pub(crate) fn has_goal(&self) -> bool {
+        true
+    }
+
+    pub(crate) fn action_len(&self) -> usize {
+        3
+    }
+
     pub(crate) fn nominal_goal_m(&self) -> [f64; 3] {
         self.goal_m
     }
 
     pub(crate) fn goal_radius_m(&self) -> f64 {
-        self.config.goal_radius_mm * MM
+        self.config.goal_radius_mm * M_PER_MM
     }
 
     pub(crate) fn max_steps(&self) -> usize {
@@ -259,14 +272,14 @@ impl PhysicsReach {
 
     pub(crate) fn advance(
         &mut self,
-        action: [f64; 3],
+        action: &[f64],
         _stiffness: &[f64],
         goal: [f64; 3],
     ) -> std::result::Result<TaskStep, String> {
         let c = &self.config;
         for (i, a) in action.iter().enumerate() {
             self.desired[i] =
-                (self.desired[i] + a * c.max_delta_mm * MM).clamp(self.rest[i] - self.limit[i], self.rest[i]);
+                (self.desired[i] + a * c.max_delta_mm * M_PER_MM).clamp(self.rest[i] - self.limit[i], self.rest[i]);
         }
         let command = [0, 1, 2].map(|i| (self.rest[i] - self.desired[i]).clamp(0.0, self.limit[i]));
         self.sim.set_command(command).map_err(|e| e.to_string())?;
@@ -279,12 +292,20 @@ impl PhysicsReach {
         let mut terms = [0.0; MAX_TERMS];
         terms[0] = c.lambda_dist * (self.prev_distance - d);
         terms[1] = c.lambda_prox / (1.0 + c.prox_scale_per_m * d);
-        terms[2] = if d < c.brake_mm * MM { -c.lambda_vel * self.speed } else { 0.0 };
-        let success = d < self.success_m && self.speed < c.success_speed_mm_s * MM;
+        terms[2] = if d < c.brake_mm * M_PER_MM { -c.lambda_vel * self.speed } else { 0.0 };
+        let success = d < self.success_m && self.speed < c.success_speed_mm_s * M_PER_MM;
         terms[3] = if success { c.success_bonus } else { 0.0 };
         terms[4] = -c.time_penalty;
         self.prev_distance = d;
-        Ok(TaskStep { terms, terminated: success, success, collision: false, distance_mm: d / MM, contact: None })
+        Ok(TaskStep {
+            terms,
+            terminated: success,
+            success,
+            collision: false,
+            distance_mm: d / M_PER_MM,
+            forward_mm: 0.0,
+            contact: None,
+        })
     }
 
     pub(crate) fn success_radius_m(&self) -> f64 {
@@ -314,9 +335,9 @@ impl PhysicsReach {
         let n = self.config.modules;
         let ee = self.ee();
         for i in 0..3 {
-            obs[i] = self.desired[i] / MM;
-            obs[3 + i] = ee[i] / MM;
-            obs[6 + i] = goal[i] / MM;
+            obs[i] = self.desired[i] / M_PER_MM;
+            obs[3 + i] = ee[i] / M_PER_MM;
+            obs[6 + i] = goal[i] / M_PER_MM;
         }
         for (m, ms) in self.sim.state().modules.iter().enumerate() {
             obs[9 + 3 * m..12 + 3 * m].copy_from_slice(&ms.pose.euler_xyz());

@@ -9,17 +9,18 @@ use serde::Serialize;
 
 use crate::chain::{ModuleResult, compose_chain};
 use crate::error::{OrigamiError, Result, positive};
-use crate::geometry::{MM, ModuleGeometry};
+use crate::geometry::ModuleGeometry;
 use crate::kinematics::ModuleShape;
 use crate::pose::Pose;
 use crate::sqp::{ChainSqp, Convergence, SolverSettings, TendonModel};
 use crate::three::Blocked;
+use reconf_units::M_PER_MM;
 
 /// The thesis's simulation step: 0.1 mm of tendon per step (section 2.2.2).
-pub const THESIS_STEP: f64 = 0.1 * MM;
+pub const THESIS_STEP: f64 = 0.1 * M_PER_MM;
 
 /// Continuation step of a cold-started solve, m.
-pub const COLD_START_STEP: f64 = 0.5 * MM;
+pub const COLD_START_STEP: f64 = 0.5 * M_PER_MM;
 
 /// Default stiffness of a soft SVJ in the binary model, N·m/rad (inside the thesis's design
 /// range 0.4-2.5 N·m/rad; shapes with equal stiffnesses do not depend on it).
@@ -323,15 +324,15 @@ impl CentralTendonSolver {
         if displacement >= self.reach() {
             return Err(OrigamiError::BeyondReach {
                 tendon: 0,
-                requested_mm: displacement / MM,
-                max_mm: self.reach() / MM,
+                requested_mm: displacement / M_PER_MM,
+                max_mm: self.reach() / M_PER_MM,
             });
         }
         if self.soft.iter().all(|s| s.n_soft() == 0) {
             if displacement.abs() <= 1e-12 {
                 return Ok(self.rest());
             }
-            return Err(OrigamiError::BeyondReach { tendon: 0, requested_mm: displacement / MM, max_mm: 0.0 });
+            return Err(OrigamiError::BeyondReach { tendon: 0, requested_mm: displacement / M_PER_MM, max_mm: 0.0 });
         }
         let cold = !matches!(warm, Some(w) if w.len() == self.modules.len());
         let rest: Vec<ModuleShape>;

@@ -14,12 +14,13 @@ use parry3d_f64::shape::{Capsule, ConvexPolyhedron, Cylinder, HalfSpace, Shape};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{OrigamiError, Result, finite, positive};
-use crate::geometry::{MM, ModuleGeometry};
+use crate::geometry::ModuleGeometry;
 use crate::kinematics::ModuleShape;
 use crate::pose::{Pose, rotation_from_euler_xyz};
+use reconf_units::M_PER_MM;
 
 /// Default link radius, m (the carbon-fibre verticals are about 2.5 mm thick).
-pub const DEFAULT_LINK_RADIUS: f64 = 1.25 * MM;
+pub const DEFAULT_LINK_RADIUS: f64 = 1.25 * M_PER_MM;
 
 /// An obstacle in the chain's base frame (m, rad).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -366,7 +367,7 @@ pub enum ClearancePair {
 
 /// How far a part may dip below the base plane before it counts as a collision, m (the
 /// joint regions of module 1 sit on the fixture).
-pub const BASE_PLANE_TOLERANCE: f64 = 0.1 * MM;
+pub const BASE_PLANE_TOLERANCE: f64 = 0.1 * M_PER_MM;
 
 fn parry_pose(p: &Pose) -> ParryPose {
     let r = &p.rotation;
@@ -661,20 +662,23 @@ mod tests {
     fn straight_chain_against_walls_and_boxes() {
         let modules = pair();
         let rest: Vec<ModuleShape> = modules.iter().map(|g| g.rest_shape()).collect();
-        let wall = |x: f64| Obstacle::Plane { point: [x * MM, 0.0, 0.0], normal: [1.0, 0.0, 0.0] };
+        let wall = |x: f64| Obstacle::Plane { point: [x * M_PER_MM, 0.0, 0.0], normal: [1.0, 0.0, 0.0] };
         // The plates reach x = -13 mm (vertex at 120 deg of a 26 mm circumradius).
         assert!(collisions(&modules, &rest, &[wall(-25.0)], DEFAULT_LINK_RADIUS).expect("query").is_empty());
         let hits = collisions(&modules, &rest, &[wall(-10.0)], DEFAULT_LINK_RADIUS).expect("query");
         assert!(hits.iter().any(|h| matches!(h.part, Part::Plate { .. })));
-        let far =
-            Obstacle::Cuboid { centre: [-50.0 * MM, 0.0, 50.0 * MM], half_extents: [5.0 * MM; 3], euler_xyz: [0.0; 3] };
+        let far = Obstacle::Cuboid {
+            centre: [-50.0 * M_PER_MM, 0.0, 50.0 * M_PER_MM],
+            half_extents: [5.0 * M_PER_MM; 3],
+            euler_xyz: [0.0; 3],
+        };
         let d = part_distances(&modules, &rest, &[far], DEFAULT_LINK_RADIUS).expect("query");
         let min = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
-        assert!(min > 20.0 * MM && min < 40.0 * MM, "{min}");
+        assert!(min > 20.0 * M_PER_MM && min < 40.0 * M_PER_MM, "{min}");
         // A box through the middle of the stack hits links, not the end plates.
         let inside = Obstacle::Cuboid {
-            centre: [0.0, 0.0, 50.0 * MM],
-            half_extents: [30.0 * MM, 30.0 * MM, 1.0 * MM],
+            centre: [0.0, 0.0, 50.0 * M_PER_MM],
+            half_extents: [30.0 * M_PER_MM, 30.0 * M_PER_MM, 1.0 * M_PER_MM],
             euler_xyz: [0.0, 0.0, 0.3],
         };
         let hits = collisions(&modules, &rest, &[inside], DEFAULT_LINK_RADIUS).expect("query");
@@ -682,15 +686,15 @@ mod tests {
         assert!(!hits.iter().any(|h| matches!(h.part, Part::Plate { module: 1, top: true })));
         // A vertical post 10 mm in radius whose surface is 20 mm from the stack's axis ...
         let post = |x: f64, euler: [f64; 3]| Obstacle::Cylinder {
-            centre: [x * MM, 0.0, 50.0 * MM],
-            radius: 10.0 * MM,
-            half_height: 60.0 * MM,
+            centre: [x * M_PER_MM, 0.0, 50.0 * M_PER_MM],
+            radius: 10.0 * M_PER_MM,
+            half_height: 60.0 * M_PER_MM,
             euler_xyz: euler,
         };
         let d = part_distances(&modules, &rest, &[post(-50.0, [0.0; 3])], DEFAULT_LINK_RADIUS).expect("query");
         let min = d.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
         // ... clears the plates, whose vertices reach x = -13 mm: 40 - 13 = 27 mm.
-        assert!((min - 27.0 * MM).abs() < 1.5 * MM, "{min}");
+        assert!((min - 27.0 * M_PER_MM).abs() < 1.5 * M_PER_MM, "{min}");
         // Laid along y (turned about x), the same cylinder lies across the stack's axis.
         let across = post(0.0, [std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
         assert!(!collisions(&modules, &rest, &[across], DEFAULT_LINK_RADIUS).expect("query").is_empty());
@@ -702,8 +706,8 @@ mod tests {
         let modules = crate::geometry::alternating_stack(5, 0.05).expect("stack");
         let rest: Vec<ModuleShape> = modules.iter().map(|g| g.rest_shape()).collect();
         let wall = |x: f64, z: f64| Obstacle::Cuboid {
-            centre: [(x - 0.5) * MM, 0.0, 0.5 * z * MM],
-            half_extents: [0.5 * MM, 100.0 * MM, 0.5 * z * MM],
+            centre: [(x - 0.5) * M_PER_MM, 0.0, 0.5 * z * M_PER_MM],
+            half_extents: [0.5 * M_PER_MM, 100.0 * M_PER_MM, 0.5 * z * M_PER_MM],
             euler_xyz: [0.0; 3],
         };
         for (x, z, hit) in [(-25.0, 60.0, false), (-10.0, 60.0, true), (-25.0, 400.0, false), (30.0, 5.0, false)] {

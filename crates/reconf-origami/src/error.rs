@@ -71,6 +71,10 @@ pub enum OrigamiError {
         /// Which constraints (if any) the closest design violates or why it stopped.
         why: String,
     },
+    /// A stack file (or an obstacle given as a dict) that does not follow its schema; the
+    /// message names the key and its unit.
+    #[error("{0}")]
+    StackFile(String),
     /// A parameter vector has the wrong length.
     #[error("`{name}` has {got} entries, expected {expected}")]
     WrongLength {

@@ -6,8 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{OrigamiError, Result, bounded_length, finite, non_negative, positive};
 use crate::pose::{Pose, rot_z};
 
-/// Millimetres to metres.
-pub const MM: f64 = 1e-3;
+use reconf_units::M_PER_MM;
 
 /// Tube (joint) bending stiffness of the presets, N·m/rad. The thesis gives no value; this is
 /// 5 % of the default soft SVJ stiffness (1 N·m/rad), so that the tubes only break ties (see
@@ -120,17 +119,17 @@ impl ModuleGeometrySpec {
     /// centres on a 22 mm circle at both plates, joint planes 38.5 mm apart at rest, each top
     /// joint turned by a 3.8 mm chord toward the lower end of its diagonal.
     pub fn table21(chirality: Chirality, top_frame: TopFrame) -> Self {
-        let radius = 22.0 * MM;
-        let twist = 2.0 * (3.8 * MM / (2.0 * radius)).asin();
-        circle_spec(chirality, top_frame, radius, 38.5 * MM, twist)
+        let radius = 22.0 * M_PER_MM;
+        let twist = 2.0 * (3.8 * M_PER_MM / (2.0 * radius)).asin();
+        circle_spec(chirality, top_frame, radius, 38.5 * M_PER_MM, twist)
     }
 
     /// The dimensions as printed in section 2.1 read as a literal truss with joints at the
     /// vertices of the 45 mm plates: verticals 38.5 mm and diagonals 48.5 mm fix the twist
     /// (38.1 deg) and the joint-plane spacing (34.6 mm).
     pub fn literal(chirality: Chirality, top_frame: TopFrame) -> Self {
-        let radius = 45.0 * MM / 3f64.sqrt();
-        let (a, b) = (38.5 * MM, 48.5 * MM);
+        let radius = 45.0 * M_PER_MM / 3f64.sqrt();
+        let (a, b) = (38.5 * M_PER_MM, 48.5 * M_PER_MM);
         // chord_d^2 - chord_v^2 = b^2 - a^2 = (2r)^2 sin(60 deg) sin(60 deg - twist).
         let s = (b * b - a * a) / ((2.0 * radius).powi(2) * (std::f64::consts::FRAC_PI_3).sin());
         let twist = std::f64::consts::FRAC_PI_3 - s.clamp(-1.0, 1.0).asin();
@@ -163,8 +162,8 @@ fn circle_spec(chirality: Chirality, top_frame: TopFrame, radius: f64, height: f
         top_joints,
         rest_rotation_xyz,
         rest_translation: [0.0, 0.0, height],
-        plate_offset: 6.0 * MM,
-        plate_circumradius: 45.0 * MM / 3f64.sqrt(),
+        plate_offset: 6.0 * M_PER_MM,
+        plate_circumradius: 45.0 * M_PER_MM / 3f64.sqrt(),
         tube_stiffness: DEFAULT_TUBE_STIFFNESS,
     }
 }

@@ -17,7 +17,7 @@
 //! | energy | J | J (`energy_j`) |
 //! | tendon tension | N | N |
 //!
-//! [`geometry::MM`] converts millimetres to metres.
+//! Lengths convert through `reconf_units` (`M_PER_MM`, `mm_to_m`).
 //!
 //! # Frames and conventions
 //!
@@ -186,6 +186,7 @@ pub mod pose;
 pub mod reach_design;
 pub mod sensitivity;
 mod sqp;
+pub mod stack;
 pub mod three;
 pub mod verify;
 
@@ -200,5 +201,6 @@ pub use pose::Pose;
 pub use reach_design::{DesignOptions, Objective, ReachDesignResult};
 pub use sensitivity::Sensitivity;
 pub use sqp::{Convergence, SolvePath, SolverSettings};
+pub use stack::{ModuleEntry, ObstacleEntry, Preset, StackDefaults, StackFile};
 pub use three::{Blocked, FastPathMiss, Method, ThreeTendonSolution, ThreeTendonSolver};
 pub use verify::KktCheck;

@@ -1200,7 +1200,8 @@ fn inverse_with_inertia(a: &Matrix3<f64>) -> Option<(Matrix3<f64>, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{Chirality, MM, ModuleGeometrySpec, TopFrame};
+    use crate::geometry::{Chirality, ModuleGeometrySpec, TopFrame};
+    use reconf_units::M_PER_MM;
 
     #[test]
     fn clearance_gradients_match_finite_differences() {
@@ -1209,8 +1210,8 @@ mod tests {
             let rest = TubeRest::new(&g);
             let b_ini = g.diagonal_rest_lengths()[0];
             for b in [[45.0, 50.0, 40.0], [52.0, 3.0, 48.0], [20.0, 21.0, 22.0], [2.0, 30.0, 6.0]] {
-                let x = b.map(|v| v * MM / b_ini);
-                let shape = g.track_shape(&b.map(|v| v * MM), &g.rest_shape()).expect("shape");
+                let x = b.map(|v| v * M_PER_MM / b_ini);
+                let shape = g.track_shape(&b.map(|v| v * M_PER_MM), &g.rest_shape()).expect("shape");
                 let e = evaluate_at::<true>(&g, &rest, &[1.0; 3], &x, &shape).expect("eval");
                 let direct = g.plate_clearances(&e.shape);
                 for k in 0..6 {
@@ -1243,7 +1244,7 @@ mod tests {
             let k = [1e-3, 0.7e-3, 1.9e-3];
             let b_ini = g.diagonal_rest_lengths()[0];
             for b in [[45.0, 50.0, 40.0], [52.0, 30.0, 48.0], [20.0, 21.0, 22.0]] {
-                let x = b.map(|v| v * MM / b_ini);
+                let x = b.map(|v| v * M_PER_MM / b_ini);
                 let e = evaluate(&g, &rest, &k, &x, &g.rest_shape()).expect("eval");
                 let energy = crate::energy::module_energy(&g, &k, &e.shape);
                 assert!((energy - e.energy).abs() < 1e-14, "{energy} {}", e.energy);

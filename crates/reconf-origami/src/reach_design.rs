@@ -32,8 +32,8 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverSt
 use crate::collision::{ChainCollider, ClearancePair, Obstacle};
 use crate::design::{DESIGN_STIFFNESS_RANGE, ReachOptions};
 use crate::error::{OrigamiError, Result};
-use crate::geometry::MM;
 use crate::three::{Method, ThreeTendonSolution, ThreeTendonSolver};
+use reconf_units::M_PER_MM;
 
 /// What the design makes smallest once the goal is reached.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,16 +92,16 @@ impl Default for DesignOptions {
             link_radius: crate::collision::DEFAULT_LINK_RADIUS,
             base_plane: true,
             self_collision: true,
-            clearance_margin: 0.5 * MM,
+            clearance_margin: 0.5 * M_PER_MM,
             max_tension: 1000.0,
             objective: Objective::Tension,
             fixed_stiffness: None,
             starts: 8,
             seed: 1,
-            tolerance: 0.05 * MM,
+            tolerance: 0.05 * M_PER_MM,
             max_iterations: 60,
             path_waypoints: 0,
-            path_resolution: 3.0 * MM,
+            path_resolution: 3.0 * M_PER_MM,
             path_max_nodes: 400,
         }
     }
@@ -139,7 +139,7 @@ pub struct ReachDesignResult {
 }
 
 /// Clearance pairs further than this are left out of the subproblems, m.
-const CUTOFF: f64 = 20.0 * MM;
+const CUTOFF: f64 = 20.0 * M_PER_MM;
 /// Weight of the constraint violations (mm of clearance, fractions of the tension limit)
 /// against the squared reach error (mm^2), in the subproblems and the merit alike.
 const PENALTY: f64 = 1e3;
@@ -233,7 +233,7 @@ impl Problem<'_> {
         self.collider.update(sol.shapes()).ok()?;
         let mut pairs = Vec::new();
         self.collider.clearances(self.options.base_plane, self.options.self_collision, CUTOFF, &mut pairs);
-        let r_mm = [0, 1, 2].map(|i| (sol.end_effector[i] - self.goal[i]) / MM);
+        let r_mm = [0, 1, 2].map(|i| (sol.end_effector[i] - self.goal[i]) / M_PER_MM);
         Some(Evaluation { tensions: sol.tensions, energy: sol.energy, r_mm, pairs, sol })
     }
 
@@ -243,7 +243,7 @@ impl Problem<'_> {
 
     fn violation(&self, e: &Evaluation) -> f64 {
         let o = self.options;
-        let c = e.pairs.iter().map(|p| (o.clearance_margin - p.1).max(0.0) / MM).sum::<f64>();
+        let c = e.pairs.iter().map(|p| (o.clearance_margin - p.1).max(0.0) / M_PER_MM).sum::<f64>();
         let t = e.tensions.iter().map(|t| (t - o.max_tension).max(0.0) / o.max_tension).sum::<f64>();
         c + t
     }
@@ -271,7 +271,7 @@ impl Problem<'_> {
     }
 
     fn feasible(&self, e: &Evaluation) -> bool {
-        Self::reach_error_mm(e) * MM <= self.options.tolerance && self.violation(e) <= 1e-9
+        Self::reach_error_mm(e) * M_PER_MM <= self.options.tolerance && self.violation(e) <= 1e-9
     }
 }
 
@@ -429,7 +429,7 @@ impl ThreeTendonSolver {
                     format!(
                         "clear of obstacles and within {:.0} N (closest design: smallest clearance {:.2} mm, largest tension {:.1} N)",
                         options.max_tension,
-                        Problem::min_clearance(&e) / MM,
+                        Problem::min_clearance(&e) / M_PER_MM,
                         e.max_tension()
                     )
                 } else {
@@ -479,9 +479,9 @@ impl ThreeTendonSolver {
                 nearest.unwrap_or((f64::NAN, [f64::NAN; 3], String::from("(no start could be solved)")));
             let d = (0..3).map(|i| (near[i] - goal[i]).powi(2)).sum::<f64>().sqrt();
             return Err(OrigamiError::Unreachable {
-                nearest_mm: near.map(|v| v / MM),
-                distance_mm: d / MM,
-                tolerance_mm: options.tolerance / MM,
+                nearest_mm: near.map(|v| v / M_PER_MM),
+                distance_mm: d / M_PER_MM,
+                tolerance_mm: options.tolerance / M_PER_MM,
                 why,
             });
         };
@@ -522,7 +522,7 @@ impl ThreeTendonSolver {
             }
         }
         Ok(ReachDesignResult {
-            error: Problem::reach_error_mm(&e) * MM,
+            error: Problem::reach_error_mm(&e) * M_PER_MM,
             min_clearance: Problem::min_clearance(&e),
             max_tension: e.max_tension(),
             objective,
@@ -554,8 +554,9 @@ impl ThreeTendonSolver {
         let np = sens.n_params;
         let col = |k: usize| if pb.free_s { k } else { pb.n_s + k };
         // Jacobians in scaled variables: end effector (mm), tensions (N).
-        let jac: Vec<[f64; 3]> =
-            (0..n_z).map(|k| [0, 1, 2].map(|row| sens.end_effector[row * np + col(k)] * pb.width(k) / MM)).collect();
+        let jac: Vec<[f64; 3]> = (0..n_z)
+            .map(|k| [0, 1, 2].map(|row| sens.end_effector[row * np + col(k)] * pb.width(k) / M_PER_MM))
+            .collect();
         let hjac: Vec<[f64; 3]> =
             (0..n_z).map(|k| [0, 1, 2].map(|row| sens.tensions[row * np + col(k)] * pb.width(k))).collect();
         // Clearances and energy by forward differences through warm re-solves.
@@ -569,7 +570,7 @@ impl ThreeTendonSolver {
             let sol = pb.solve(self, &zp, Some(&e.sol))?;
             pb.collider.update(sol.shapes()).ok()?;
             for (c, (pair, d0)) in e.pairs.iter().enumerate() {
-                g[c * n_z + k] = (pb.collider.pair_clearance(pair) - d0) / h / MM;
+                g[c * n_z + k] = (pb.collider.pair_clearance(pair) - d0) / h / M_PER_MM;
             }
             de[k] = (sol.energy - e.energy) / h;
         }
@@ -606,7 +607,7 @@ impl ThreeTendonSolver {
                 r[k] = -g[c * n_z + k];
             }
             r[n_z + 1 + c] = -1.0;
-            ineq.push((r, (e.pairs[c].1 - o.clearance_margin) / MM));
+            ineq.push((r, (e.pairs[c].1 - o.clearance_margin) / M_PER_MM));
         }
         // Tension: T + H dz - slack <= T_max (scaled by T_max).
         for i in 0..3 {
@@ -665,14 +666,14 @@ impl ThreeTendonSolver {
                     q[tau] = -1.0;
                     let mut r = row();
                     r[tau] = 1.0;
-                    ineq.push((r, CUTOFF / MM));
+                    ineq.push((r, CUTOFF / M_PER_MM));
                     for c in 0..n_c {
                         let mut r = row();
                         for k in 0..n_z {
                             r[k] = -g[c * n_z + k];
                         }
                         r[tau] = 1.0;
-                        ineq.push((r, e.pairs[c].1 / MM));
+                        ineq.push((r, e.pairs[c].1 / M_PER_MM));
                     }
                 }
                 Objective::ClosestTo(s_ref) => {
@@ -760,7 +761,7 @@ impl ThreeTendonSolver {
             vec![Node { d: [0.0; 3], parent: None, sol: start_sol }],
             vec![Node { d: target, parent: None, sol: goal_sol }],
         ];
-        let step_len = 15.0 * MM;
+        let step_len = 15.0 * M_PER_MM;
         let nearest = |t: &[Node], d: [f64; 3]| {
             (0..t.len())
                 .min_by(|&a, &b| {

@@ -10,10 +10,11 @@ use serde::Serialize;
 use crate::chain::{ModuleResult, compose_chain, compose_chain_into, end_effector};
 use crate::energy::acos_squared;
 use crate::error::{OrigamiError, Result, finite};
-use crate::geometry::{MM, ModuleGeometry};
+use crate::geometry::ModuleGeometry;
 use crate::kinematics::ModuleShape;
 use crate::newton::{NewtonWork, Problem, Reject, TubeRest};
 use crate::sqp::{ChainSqp, Convergence, SolvePath, SolverSettings, TendonModel};
+use reconf_units::M_PER_MM;
 
 /// A solved three-tendon configuration.
 #[derive(Debug, PartialEq, Serialize)]
@@ -239,7 +240,7 @@ pub const CONTACT_DISTANCE: f64 = 1e-6;
 /// [`ThreeTendonSolution::snap`]).
 pub const JUMP_FACTOR: f64 = 5.0;
 /// See [`JUMP_FACTOR`].
-pub const JUMP_FLOOR: f64 = 1.0 * MM;
+pub const JUMP_FLOOR: f64 = 1.0 * M_PER_MM;
 
 /// Whether the shapes `a` (at displacements `da`) and `b` (at `db`) differ by more than the
 /// displacements' change explains: largest diagonal change above `JUMP_FACTOR` times the
@@ -374,7 +375,11 @@ impl ThreeTendonSolver {
         for (i, d) in displacements.iter().enumerate() {
             finite("tendon displacement", *d)?;
             if *d > reach[i] {
-                return Err(OrigamiError::BeyondReach { tendon: i, requested_mm: d / MM, max_mm: reach[i] / MM });
+                return Err(OrigamiError::BeyondReach {
+                    tendon: i,
+                    requested_mm: d / M_PER_MM,
+                    max_mm: reach[i] / M_PER_MM,
+                });
             }
         }
         for (m, c) in stiffness.chunks(3).enumerate() {

@@ -4,9 +4,9 @@
 mod counting_alloc;
 use counting_alloc::allocations;
 
-use reconf_origami::geometry::MM;
 use reconf_origami::three::ThreeTendonSolution;
 use reconf_origami::{Chirality, Method, ModuleGeometry, ModuleGeometrySpec, SolvePath, ThreeTendonSolver, TopFrame};
+use reconf_units::M_PER_MM;
 
 #[test]
 fn separable_steps_do_not_allocate() {
@@ -21,16 +21,21 @@ fn separable_steps_do_not_allocate() {
     let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
     let s: Vec<f64> = (0..15).map(|i| 0.4 + 0.13 * i as f64).collect();
     let mut out = ThreeTendonSolution::empty();
-    solver.solve_into(&s, [1.0 * MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
-    let reference = solver.solve(&s, [6.0 * MM, 2.0 * MM, 0.5 * MM], None, Method::Separable).expect("reference");
+    solver.solve_into(&s, [1.0 * M_PER_MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
+    let reference =
+        solver.solve(&s, [6.0 * M_PER_MM, 2.0 * M_PER_MM, 0.5 * M_PER_MM], None, Method::Separable).expect("reference");
     let before = allocations();
     for k in 0..100 {
         let f = k as f64 / 100.0;
-        solver.solve_into(&s, [6.0 * MM * f, 2.0 * MM * f, 0.5 * MM], true, Method::Auto, &mut out).expect("step");
+        solver
+            .solve_into(&s, [6.0 * M_PER_MM * f, 2.0 * M_PER_MM * f, 0.5 * M_PER_MM], true, Method::Auto, &mut out)
+            .expect("step");
     }
     let after = allocations();
     assert_eq!(after, before, "allocations in the RL step");
-    solver.solve_into(&s, [6.0 * MM, 2.0 * MM, 0.5 * MM], true, Method::Auto, &mut out).expect("last");
+    solver
+        .solve_into(&s, [6.0 * M_PER_MM, 2.0 * M_PER_MM, 0.5 * M_PER_MM], true, Method::Auto, &mut out)
+        .expect("last");
     for (a, b) in out.diagonals.iter().zip(&reference.diagonals) {
         assert!((a - b).abs() < 1e-12);
     }
@@ -48,11 +53,13 @@ fn newton_steps_do_not_allocate() {
     let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
     let s: Vec<f64> = (0..15).map(|i| 0.4 + 0.13 * i as f64).collect();
     let mut out = ThreeTendonSolution::empty();
-    solver.solve_into(&s, [1.0 * MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
+    solver.solve_into(&s, [1.0 * M_PER_MM, 0.0, 0.0], false, Method::Auto, &mut out).expect("first");
     let before = allocations();
     for k in 0..100 {
         let f = k as f64 / 100.0;
-        solver.solve_into(&s, [9.0 * MM * f, 4.0 * MM * f, 0.5 * MM], true, Method::Auto, &mut out).expect("step");
+        solver
+            .solve_into(&s, [9.0 * M_PER_MM * f, 4.0 * M_PER_MM * f, 0.5 * M_PER_MM], true, Method::Auto, &mut out)
+            .expect("step");
         assert_eq!(out.convergence.path, SolvePath::Newton, "step {k}");
     }
     let after = allocations();

@@ -11,16 +11,17 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use reconf_origami::geometry::{DEFAULT_TUBE_STIFFNESS, MM, alternating_stack};
+use reconf_origami::geometry::{DEFAULT_TUBE_STIFFNESS, alternating_stack};
 use reconf_origami::three::CONTACT_DISTANCE;
 use reconf_origami::{Method, ModuleShape, SolvePath, ThreeTendonSolution, ThreeTendonSolver};
+use reconf_units::M_PER_MM;
 
 mod common;
 use common::{Rng, followed_sqp};
 
 const N: usize = 5;
 /// Largest change of a tendon displacement per step (the environment's action scale), m.
-const MAX_STEP: f64 = 5.0 * MM;
+const MAX_STEP: f64 = 5.0 * M_PER_MM;
 const STEPS: usize = 150;
 /// Agreement of an answer's end effector with the reference, m (0.01 mm).
 const AGREEMENT: f64 = 1e-5;
@@ -64,12 +65,16 @@ fn episode(rng: &mut Rng, reach: &[f64; 3], steps: usize) -> (Vec<f64>, Vec<[f64
             let skip = (rng.uniform(0.0, 3.0) as usize).min(2);
             for i in 0..3 {
                 let pulled = deep == 3 || i != skip;
-                target[i] = if pulled { rng.uniform(50.0 * MM, 0.9 * reach[i]) } else { rng.uniform(0.0, 10.0 * MM) };
+                target[i] = if pulled {
+                    rng.uniform(50.0 * M_PER_MM, 0.9 * reach[i])
+                } else {
+                    rng.uniform(0.0, 10.0 * M_PER_MM)
+                };
             }
         }
         for i in 0..3 {
-            let step =
-                (target[i] - d[i]).clamp(-MAX_STEP, MAX_STEP) * rng.uniform(0.5, 1.0) + rng.uniform(-1.0, 1.0) * MM;
+            let step = (target[i] - d[i]).clamp(-MAX_STEP, MAX_STEP) * rng.uniform(0.5, 1.0)
+                + rng.uniform(-1.0, 1.0) * M_PER_MM;
             d[i] = (d[i] + step.clamp(-MAX_STEP, MAX_STEP)).clamp(0.0, reach[i]);
         }
         commands.push(d);

@@ -8,7 +8,7 @@ use reconf_origami::{
     Chirality, Method, ModuleGeometry, ModuleGeometrySpec, OrigamiError, SolvePath, ThreeTendonSolver, TopFrame,
 };
 
-const MM: f64 = 1e-3;
+use reconf_units::M_PER_MM;
 const K: f64 = 1.0; // N·m/rad
 
 #[test]
@@ -23,8 +23,8 @@ fn cw_and_ccw_modules_mirror() {
         }
         let mut a = CentralTendonSolver::try_new(vec![ccw.clone()], vec![soft], K).expect("solver");
         let mut b = CentralTendonSolver::try_new(vec![cw.clone()], vec![SvjStates(mirrored)], K).expect("solver");
-        let sa = a.solve(3.0 * MM, None).expect("ccw");
-        let sb = b.solve(3.0 * MM, None).expect("cw");
+        let sa = a.solve(3.0 * M_PER_MM, None).expect("ccw");
+        let sb = b.solve(3.0 * M_PER_MM, None).expect("cw");
         let (ea, eb) = (sa.modules[0].euler_xyz, sb.modules[0].euler_xyz);
         let (da, db) = (sa.modules[0].d, sb.modules[0].d);
         assert!(
@@ -62,7 +62,7 @@ fn cw_plus_ccw_pair_collapses_without_net_rotation() {
         let mut rot = nalgebra::Matrix3::<f64>::identity();
         for g in &pair {
             let mut s = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], K).expect("solver");
-            rot *= s.solve(d * MM, None).expect("solve").end_pose().rotation;
+            rot *= s.solve(d * M_PER_MM, None).expect("solve").end_pose().rotation;
         }
         assert!((rot - nalgebra::Matrix3::identity()).abs().max() < 1e-6, "{rot:?}");
     }
@@ -74,7 +74,7 @@ fn energy_is_zero_at_rest_and_never_negative() {
     let rest = g.rest_shape();
     assert_eq!(reconf_origami::energy::module_energy(&g, &[K; 3], &rest), 0.0);
     let mut solver = CentralTendonSolver::try_new(vec![g], vec![SvjStates([true, true, false])], K).expect("solver");
-    let traj = solver.sweep(1.0 * MM, Some(10.0 * MM)).expect("sweep");
+    let traj = solver.sweep(1.0 * M_PER_MM, Some(10.0 * M_PER_MM)).expect("sweep");
     let mut last = 0.0;
     for p in &traj.points {
         assert!(p.energy >= 0.0);
@@ -92,17 +92,17 @@ fn chain(n: usize, tube: f64) -> Vec<ModuleGeometry> {
 fn slack_tendons_leave_the_rest_shape() {
     let mut solver = ThreeTendonSolver::try_new(chain(3, 0.05)).expect("solver");
     let s = vec![K; 9];
-    let sol = solver.solve(&s, [0.0, -2.0 * MM, -0.5 * MM], None, Method::Auto).expect("solve");
+    let sol = solver.solve(&s, [0.0, -2.0 * M_PER_MM, -0.5 * M_PER_MM], None, Method::Auto).expect("solve");
     assert_eq!(sol.slack, [true; 3]);
     assert!(sol.energy.abs() < 1e-15);
     let rest = ModuleGeometry::table21(Chirality::Cw).diagonal_rest_lengths()[0];
     assert!(sol.diagonals.iter().all(|b| (b - rest).abs() < 1e-12));
     // One tendon pulled: the other two stay slack, pulled one carries tension.
-    let sol = solver.solve(&s, [5.0 * MM, 0.0, 0.0], None, Method::Auto).expect("solve");
+    let sol = solver.solve(&s, [5.0 * M_PER_MM, 0.0, 0.0], None, Method::Auto).expect("solve");
     assert!(!sol.slack[0] && sol.tensions[0] > 0.0);
     assert!(sol.slack[1] && sol.slack[2], "{:?}", sol.tensions);
     let used: f64 = (0..3).map(|m| sol.diagonals[3 * m]).sum();
-    assert!((3.0 * rest - used - 5.0 * MM).abs() < 1e-9);
+    assert!((3.0 * rest - used - 5.0 * M_PER_MM).abs() < 1e-9);
 }
 
 #[test]
@@ -110,11 +110,11 @@ fn sqp_matches_the_exact_separable_solution_without_tubes() {
     for n in [1, 2, 5, 8] {
         let mut solver = ThreeTendonSolver::try_new(chain(n, 0.0)).expect("solver");
         let s: Vec<f64> = (0..3 * n).map(|i| K * (0.4 + 0.37 * (i % 5) as f64)).collect();
-        let d = [6.0 * MM, 1.5 * MM, -MM];
+        let d = [6.0 * M_PER_MM, 1.5 * M_PER_MM, -M_PER_MM];
         let exact = solver.solve(&s, d, None, Method::Separable).expect("separable");
         let sqp = solver.solve(&s, d, None, Method::Sqp).expect("sqp");
         for (a, b) in exact.diagonals.iter().zip(&sqp.diagonals) {
-            assert!((a - b).abs() < 1e-7 * MM.max(*a), "n={n}: {a} vs {b}");
+            assert!((a - b).abs() < 1e-7 * M_PER_MM.max(*a), "n={n}: {a} vs {b}");
         }
         assert!((exact.energy - sqp.energy).abs() <= 1e-7 * exact.energy);
         assert_eq!(exact.slack, sqp.slack);
@@ -147,7 +147,8 @@ fn sqp_matches_the_exact_separable_solution_without_tubes() {
 #[test]
 fn sqp_solution_satisfies_kkt_by_finite_differences() {
     for (method, path) in [(Method::Sqp, SolvePath::Sqp), (Method::Newton, SolvePath::Newton)] {
-        for d in [[9.0 * MM, 4.0 * MM, 1.0 * MM], [14.0 * MM, 11.0 * MM, 3.0 * MM]] {
+        for d in [[9.0 * M_PER_MM, 4.0 * M_PER_MM, 1.0 * M_PER_MM], [14.0 * M_PER_MM, 11.0 * M_PER_MM, 3.0 * M_PER_MM]]
+        {
             check_kkt_by_finite_differences(method, path, d);
         }
     }
@@ -170,7 +171,7 @@ fn check_kkt_by_finite_differences(method: Method, path: SolvePath, d: [f64; 3])
             .sum()
     };
     let rest = modules[0].diagonal_rest_lengths()[0];
-    let h = 1e-6 * MM;
+    let h = 1e-6 * M_PER_MM;
     let mut moving = 0;
     for (v, b) in sol.diagonals.iter().enumerate() {
         let side = v % 3;
@@ -220,7 +221,7 @@ fn bad_input_is_an_error_not_a_panic() {
     ));
     assert!(matches!(solver.solve(&good[..5], [0.0; 3], None, Method::Auto), Err(OrigamiError::WrongLength { .. })));
     assert!(matches!(
-        solver.solve(&good, [0.0, 200.0 * MM, 0.0], None, Method::Auto),
+        solver.solve(&good, [0.0, 200.0 * M_PER_MM, 0.0], None, Method::Auto),
         Err(OrigamiError::BeyondReach { tendon: 1, .. })
     ));
     // Impossible geometry.
@@ -239,21 +240,21 @@ fn bad_input_is_an_error_not_a_panic() {
     let g = ModuleGeometry::table21(Chirality::Ccw);
     assert!(CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], 0.0).is_err());
     let mut c = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([true; 3])], K).expect("solver");
-    assert!(matches!(c.solve(50.0 * MM, None), Err(OrigamiError::BeyondReach { .. })));
+    assert!(matches!(c.solve(50.0 * M_PER_MM, None), Err(OrigamiError::BeyondReach { .. })));
     let mut rigid = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates([false; 3])], K).expect("solver");
-    assert!(matches!(rigid.solve(1.0 * MM, None), Err(OrigamiError::BeyondReach { .. })));
+    assert!(matches!(rigid.solve(1.0 * M_PER_MM, None), Err(OrigamiError::BeyondReach { .. })));
     // Forward kinematics outside the closure range.
     assert!(matches!(
-        g.try_shape(&[0.1 * MM, 52.0 * MM, 52.0 * MM], &g.rest_shape()),
+        g.try_shape(&[0.1 * M_PER_MM, 52.0 * M_PER_MM, 52.0 * M_PER_MM], &g.rest_shape()),
         Err(OrigamiError::NoPose { .. })
     ));
-    assert!(g.try_shape(&[f64::NAN, 52.0 * MM, 52.0 * MM], &g.rest_shape()).is_err());
+    assert!(g.try_shape(&[f64::NAN, 52.0 * M_PER_MM, 52.0 * M_PER_MM], &g.rest_shape()).is_err());
 }
 
 #[test]
 fn forward_kinematics_round_trips_and_keeps_link_lengths() {
     let g = ModuleGeometry::table21(Chirality::Cw);
-    let shape = g.try_shape(&[45.0 * MM, 50.0 * MM, 40.0 * MM], &g.rest_shape()).expect("fk");
+    let shape = g.try_shape(&[45.0 * M_PER_MM, 50.0 * M_PER_MM, 40.0 * M_PER_MM], &g.rest_shape()).expect("fk");
     for i in 0..3 {
         let q = shape.pose.transform_point(&g.top_joints()[i]);
         assert!((q - shape.top_joints[i]).norm() < 1e-12);
@@ -275,7 +276,7 @@ proptest! {
     ) {
         let mut solver = ThreeTendonSolver::try_new(chain(2, tube)).expect("solver");
         let stiffness: Vec<f64> = s.iter().map(|v| v * K).collect();
-        let d = [d[0] * MM, d[1] * MM, d[2] * MM];
+        let d = [d[0] * M_PER_MM, d[1] * M_PER_MM, d[2] * M_PER_MM];
         let sol = solver.solve(&stiffness, d, None, Method::Auto).expect("solve");
         let expected = if tube > 0.0 { SolvePath::Newton } else { SolvePath::Separable };
         prop_assert_eq!(sol.convergence.path, expected);
@@ -323,7 +324,7 @@ fn fast_path_at_a_folded_facet_agrees_with_the_sqp() {
     let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
     let s = vec![0.2 * K, K, K, 20.0 * K, K, K];
     let reach = solver.reach();
-    let d = [0.55 * reach[0], 2.0 * MM, 0.0];
+    let d = [0.55 * reach[0], 2.0 * M_PER_MM, 0.0];
     let fast = solver.solve(&s, d, None, Method::Auto).expect("auto");
     match fast.convergence.path {
         SolvePath::Newton => assert_eq!(fast.method, Method::Newton),

@@ -12,8 +12,8 @@
 use std::collections::BTreeMap;
 
 use reconf_origami::central::{CentralTendonSolver, SvjStates, THESIS_STEP};
-use reconf_origami::geometry::MM;
 use reconf_origami::{Blocked, Chirality, Method, ModuleGeometry, SolvePath, ThreeTendonSolution, ThreeTendonSolver};
+use reconf_units::M_PER_MM;
 
 mod common;
 use common::Rng;
@@ -108,7 +108,7 @@ fn run(n: usize, tube: f64, episodes: usize, steps: usize, cold: usize, seed: u6
         let mut last_d = d;
         for _ in 0..steps {
             for i in 0..3 {
-                d[i] = (d[i] + rng.uniform(-3.0, 3.0) * MM).clamp(0.0, reach[i]);
+                d[i] = (d[i] + rng.uniform(-3.0, 3.0) * M_PER_MM).clamp(0.0, reach[i]);
             }
             let t0 = std::time::Instant::now();
             solver
@@ -120,7 +120,7 @@ fn run(n: usize, tube: f64, episodes: usize, steps: usize, cold: usize, seed: u6
             if warm && !out.snap {
                 let command = (0..3).map(|i| (d[i] - last_d[i]).abs()).fold(0.0, f64::max);
                 let moved = out.diagonals.iter().zip(&last_b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                assert!(moved <= 5.0 * command + 1.0 * MM, "jump of {moved} m for a {command} m command change");
+                assert!(moved <= 5.0 * command + 1.0 * M_PER_MM, "jump of {moved} m for a {command} m command change");
             }
             last_b.clone_from(&out.diagonals);
             last_d = d;
@@ -129,7 +129,7 @@ fn run(n: usize, tube: f64, episodes: usize, steps: usize, cold: usize, seed: u6
     }
     for _ in 0..cold {
         let s: Vec<f64> = (0..3 * n).map(|_| rng.uniform(0.4, 2.5)).collect();
-        let d = [0, 1, 2].map(|i| rng.uniform(0.0, reach[i].min(120.0 * MM)));
+        let d = [0, 1, 2].map(|i| rng.uniform(0.0, reach[i].min(120.0 * M_PER_MM)));
         let t0 = std::time::Instant::now();
         let sol = solver
             .solve(&s, d, None, Method::Auto)
@@ -195,15 +195,15 @@ fn central_tendon_stops_where_the_sweep_ends() {
         let mut solver = CentralTendonSolver::try_new(vec![g.clone()], vec![SvjStates(soft)], 1.0).expect("solver");
         let traj = solver.sweep(THESIS_STEP, None).expect("sweep");
         let last = traj.last().expect("points").clone();
-        let beyond = (last.displacement + 5.0 * MM).min(0.5 * (last.displacement + solver.reach()));
-        assert!(beyond > last.displacement + 0.1 * MM);
+        let beyond = (last.displacement + 5.0 * M_PER_MM).min(0.5 * (last.displacement + solver.reach()));
+        assert!(beyond > last.displacement + 0.1 * M_PER_MM);
         let sol = solver.solve(beyond, None).expect("an answer");
         let reason = sol.blocked.expect("blocked");
         assert_eq!(sol.commanded, beyond);
         assert!(sol.displacement < beyond);
         // The same place as the sweep (both bisect to 1e-8 m; the sweep's steps differ).
         assert!(
-            (sol.displacement - last.displacement).abs() < 0.1 * MM,
+            (sol.displacement - last.displacement).abs() < 0.1 * M_PER_MM,
             "{soft:?}: {} vs {}",
             sol.displacement,
             last.displacement
@@ -214,9 +214,9 @@ fn central_tendon_stops_where_the_sweep_ends() {
         };
         assert_eq!(reason, expected, "{soft:?}: {:?}", traj.end);
         // Warm from the blocked shape, pulling further still: stays blocked, same shape.
-        let again = solver.solve(beyond + 1.0 * MM, Some(sol.shapes())).expect("again");
+        let again = solver.solve(beyond + 1.0 * M_PER_MM, Some(sol.shapes())).expect("again");
         assert!(again.blocked.is_some());
-        assert!((again.displacement - sol.displacement).abs() < 1e-3 * MM);
+        assert!((again.displacement - sol.displacement).abs() < 1e-3 * M_PER_MM);
     }
 }
 
@@ -236,7 +236,7 @@ fn non_convergence_names_the_active_constraints() {
     let mut solver = CentralTendonSolver::try_new(vec![g], vec![SvjStates([true, true, false])], 1.0)
         .expect("solver")
         .with_settings(settings);
-    match solver.solve_exact(12.0 * MM, None) {
+    match solver.solve_exact(12.0 * M_PER_MM, None) {
         Err(reconf_origami::OrigamiError::NotConverged { reason, .. }) => {
             assert!(reason.contains("central tendon at"), "{reason}");
         }
@@ -249,17 +249,17 @@ fn non_convergence_names_the_active_constraints() {
 #[test]
 fn a_new_design_is_not_a_snap() {
     let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
-    let d = [30.0 * MM, 10.0 * MM, 0.0];
+    let d = [30.0 * M_PER_MM, 10.0 * M_PER_MM, 0.0];
     let soft_bottom = [0.4, 0.4, 0.4, 2.5, 2.5, 2.5];
     let soft_top = [2.5, 2.5, 2.5, 0.4, 0.4, 0.4];
     let a = solver.solve(&soft_bottom, d, None, Method::Auto).expect("a");
     let b = solver.solve(&soft_top, d, Some(a.shapes()), Method::Auto).expect("b");
     assert!(!b.snap);
     let moved = a.diagonals.iter().zip(&b.diagonals).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-    assert!(moved > 10.0 * MM, "the designs differ: {moved}");
+    assert!(moved > 10.0 * M_PER_MM, "the designs differ: {moved}");
     let cold = solver.solve(&soft_top, d, None, Method::Auto).expect("cold");
     for (x, y) in b.diagonals.iter().zip(&cold.diagonals) {
-        assert!((x - y).abs() < 1e-6 * MM, "warm from another design = cold: {x} vs {y}");
+        assert!((x - y).abs() < 1e-6 * M_PER_MM, "warm from another design = cold: {x} vs {y}");
     }
 }
 
@@ -268,9 +268,9 @@ fn a_new_design_is_not_a_snap() {
 fn a_solve_does_not_depend_on_the_previous_one() {
     let s1 = [0.5, 2.4, 1.0, 2.2, 0.6, 1.9];
     let s2 = [0.62, 0.82, 2.12, 1.60, 1.10, 0.59];
-    let d2 = [84.8 * MM, 41.3 * MM, 6.1 * MM];
+    let d2 = [84.8 * M_PER_MM, 41.3 * M_PER_MM, 6.1 * M_PER_MM];
     let mut used = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver");
-    for d in [[90.0 * MM, 10.0 * MM, 0.0], [20.0 * MM, 95.0 * MM, 60.0 * MM]] {
+    for d in [[90.0 * M_PER_MM, 10.0 * M_PER_MM, 0.0], [20.0 * M_PER_MM, 95.0 * M_PER_MM, 60.0 * M_PER_MM]] {
         used.solve(&s1, d, None, Method::Sqp).expect("before");
     }
     let a = used.solve(&s2, d2, None, Method::Sqp).expect("after others");
@@ -287,7 +287,7 @@ fn few_sqp_iterations_still_answer_by_continuation() {
     let settings = reconf_origami::SolverSettings { max_iterations: 2, ..Default::default() };
     let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver").with_settings(settings);
     let s = [0.5, 2.4, 1.0, 2.2, 0.6, 1.9];
-    let d = [60.0 * MM, 30.0 * MM, 0.0];
+    let d = [60.0 * M_PER_MM, 30.0 * M_PER_MM, 0.0];
     let sol = solver.solve(&s, d, None, Method::Sqp).expect("an answer");
     let check = solver.verify(&s, &sol).expect("verify");
     assert!(check.stationarity < 1e-3 && check.feasibility < 1e-9, "{check:?}");
@@ -307,10 +307,10 @@ fn a_tendon_that_cannot_move_stops_and_says_why() {
     let settings = reconf_origami::SolverSettings { max_iterations: 0, ..Default::default() };
     let mut solver = ThreeTendonSolver::try_new(chain(2, 0.05)).expect("solver").with_settings(settings);
     let s = [1.0; 6];
-    let d = [20.0 * MM, 5.0 * MM, -2.0 * MM];
+    let d = [20.0 * M_PER_MM, 5.0 * M_PER_MM, -2.0 * M_PER_MM];
     let sol = solver.solve(&s, d, None, Method::Sqp).expect("an answer");
     assert_eq!(sol.blocked, [Some(Blocked::BranchEnd), Some(Blocked::BranchEnd), None]);
-    assert_eq!(sol.achieved, [0.0, 0.0, -2.0 * MM]);
+    assert_eq!(sol.achieved, [0.0, 0.0, -2.0 * M_PER_MM]);
     let rest = solver.rest_shapes();
     for (a, b) in sol.shapes().iter().zip(&rest) {
         assert_eq!(a.diagonals, b.diagonals);
@@ -332,7 +332,7 @@ fn a_contact_stop_never_overshoots_the_command() {
         .collect();
     let mut solver = ThreeTendonSolver::try_new(modules).expect("solver");
     let s = [1.101, 1.101, 2.153, 1.494, 1.956, 1.891];
-    let d = [60.835 * MM, 70.386 * MM, 9.937 * MM];
+    let d = [60.835 * M_PER_MM, 70.386 * M_PER_MM, 9.937 * M_PER_MM];
     for order in [[1usize, 2, 0], [0, 1, 2]] {
         let mut stops = 0;
         let mut command = [0.0; 3];
@@ -388,7 +388,7 @@ fn walk_to_the_stop(solver: &mut ThreeTendonSolver) -> ThreeTendonSolution {
     let mut out = ThreeTendonSolution::empty();
     let mut warm = false;
     for _ in 0..80 {
-        let command = [0, 1, 2].map(|i| (out.achieved[i] + 5.0 * MM * PULL[i]).min(reach[i]));
+        let command = [0, 1, 2].map(|i| (out.achieved[i] + 5.0 * M_PER_MM * PULL[i]).min(reach[i]));
         solver.solve_into(&STOP_DESIGN, command, warm, Method::Auto, &mut out).expect("answer");
         warm = true;
         if out.blocked.iter().any(Option::is_some) {
@@ -414,10 +414,10 @@ fn pulling_a_blocked_tendon_further_keeps_the_blocked_answer() {
     let mut solver = new();
     let mut out = ThreeTendonSolution::empty();
     solver.solve_into(&s, [0.0; 3], false, Method::Sqp, &mut out).expect("rest");
-    solver.solve_into(&s, [4.0 * MM, 0.0, 0.0], true, Method::Sqp, &mut out).expect("stop");
+    solver.solve_into(&s, [4.0 * M_PER_MM, 0.0, 0.0], true, Method::Sqp, &mut out).expect("stop");
     assert_eq!(out.blocked, [Some(Blocked::BranchEnd), None, None]);
     let stop = out.clone();
-    let pressed = [9.0 * MM, 0.0, 0.0];
+    let pressed = [9.0 * M_PER_MM, 0.0, 0.0];
     solver.solve_into(&s, pressed, true, Method::Sqp, &mut out).expect("answer");
     // The same answer, untouched (a search would have re-solved it: another solver report).
     assert!(out == stop && out.shapes() == stop.shapes(), "kept answer {:?} vs {:?}", out.achieved, stop.achieved);
@@ -427,7 +427,7 @@ fn pulling_a_blocked_tendon_further_keeps_the_blocked_answer() {
     assert_eq!(searched.blocked, stop.blocked);
     assert_eq!(searched.achieved, stop.achieved);
     // Releasing the blocked tendon moves on from the stop (the start meets a released row).
-    solver.solve_into(&s, [-MM, 0.0, 0.0], true, Method::Sqp, &mut out).expect("answer");
+    solver.solve_into(&s, [-M_PER_MM, 0.0, 0.0], true, Method::Sqp, &mut out).expect("answer");
     assert_eq!(out.blocked, [None; 3]);
 }
 
@@ -441,7 +441,7 @@ fn pressing_against_a_stop_that_lets_through_moves_on() {
     let reach = solver.reach();
     let stop = walk_to_the_stop(&mut solver);
     let pressed =
-        [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
+        [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * M_PER_MM } else { stop.achieved[i] });
     let pressed = [0, 1, 2].map(|i| pressed[i].min(reach[i]));
     let mut out = stop.clone();
     solver.solve_into(&s, pressed, true, Method::Auto, &mut out).expect("answer");
@@ -471,9 +471,9 @@ fn a_free_tendon_moved_while_a_blocked_one_is_pulled() {
     let mut at_stop = stop.clone();
     fresh.solve_into(&s, stop.achieved, true, Method::Auto, &mut at_stop).expect("answer");
     for k in 1..=3 {
-        let mut command =
-            [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
-        command[free] += k as f64 * MM;
+        let mut command = [0, 1, 2]
+            .map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * M_PER_MM } else { stop.achieved[i] });
+        command[free] += k as f64 * M_PER_MM;
         let mut out = stop.clone();
         solver.solve_into(&s, command, true, Method::Auto, &mut out).expect("answer");
         let mut other = at_stop.clone();
@@ -495,19 +495,19 @@ fn stop_costs() {
     let mut solver = ThreeTendonSolver::try_new(chain(5, 0.05)).expect("solver");
     let t0 = std::time::Instant::now();
     let stop = walk_to_the_stop(&mut solver);
-    println!("walk of {} mm to the stop: {:.1} ms", stop.achieved[1] / MM, t0.elapsed().as_secs_f64() * 1e3);
+    println!("walk of {} mm to the stop: {:.1} ms", stop.achieved[1] / M_PER_MM, t0.elapsed().as_secs_f64() * 1e3);
     let free = (0..3).find(|&i| stop.blocked[i].is_none()).expect("a free tendon");
     let (mut pressing, mut moving, mut worst) = (0.0, 0.0, 0.0_f64);
     let steps = 100;
     for k in 0..steps {
-        let pressed =
-            [0, 1, 2].map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * MM } else { stop.achieved[i] });
+        let pressed = [0, 1, 2]
+            .map(|i| if stop.blocked[i].is_some() { stop.achieved[i] + 5.0 * M_PER_MM } else { stop.achieved[i] });
         let mut out = stop.clone();
         let t0 = std::time::Instant::now();
         solver.solve_into(&s, pressed, true, Method::Auto, &mut out).expect("answer");
         pressing += t0.elapsed().as_secs_f64();
         let mut command = pressed;
-        command[free] += 0.3 * 5.0 * MM * ((k as f64 + 0.5) / steps as f64 * 2.0 - 1.0);
+        command[free] += 0.3 * 5.0 * M_PER_MM * ((k as f64 + 0.5) / steps as f64 * 2.0 - 1.0);
         let mut out = stop.clone();
         let t0 = std::time::Instant::now();
         solver.solve_into(&s, command.map(|c| c.max(0.0)), true, Method::Auto, &mut out).expect("answer");

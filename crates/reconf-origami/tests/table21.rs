@@ -4,7 +4,7 @@
 use reconf_origami::central::{CentralTendonSolver, SvjStates, SweepEnd, THESIS_STEP, final_shapes};
 use reconf_origami::{Chirality, ModuleGeometry, ModuleGeometrySpec, TopFrame};
 
-const MM: f64 = 1e-3;
+use reconf_units::M_PER_MM;
 
 /// `(euler_xyz rad, d mm)` of a published row.
 struct Row {
@@ -26,7 +26,7 @@ fn check(name: &str, soft: [bool; 3], row: &Row, expect_end: SweepEnd, tol_rad: 
             m.euler_xyz,
             row.euler
         );
-        assert!((m.d[k] / MM - row.d_mm[k]).abs() <= tol_mm, "{name} d {k}: {:?} vs {:?}", m.d, row.d_mm);
+        assert!((m.d[k] / M_PER_MM - row.d_mm[k]).abs() <= tol_mm, "{name} d {k}: {:?} vs {:?}", m.d, row.d_mm);
     }
     assert!(last.convergence.kkt_residual < 1e-7);
 }
@@ -35,17 +35,17 @@ fn check(name: &str, soft: [bool; 3], row: &Row, expect_end: SweepEnd, tol_rad: 
 fn preset_link_lengths_follow_from_the_scoped_geometry() {
     let g = ModuleGeometry::table21(Chirality::Ccw);
     for i in 0..3 {
-        assert!((g.vertical_lengths()[i] / MM - 38.687).abs() < 1e-3);
-        assert!((g.diagonal_rest_lengths()[i] / MM - 52.752).abs() < 1e-3);
+        assert!((g.vertical_lengths()[i] / M_PER_MM - 38.687).abs() < 1e-3);
+        assert!((g.diagonal_rest_lengths()[i] / M_PER_MM - 52.752).abs() < 1e-3);
     }
     let twist = g.rest_pose().euler_xyz()[2];
     assert!((twist.to_degrees() - 9.91).abs() < 0.005, "{}", twist.to_degrees());
     // The literal dimensions: 38.5 mm verticals and 48.5 mm diagonals, 45 mm plates.
     let lit = ModuleGeometry::literal(Chirality::Ccw);
     for i in 0..3 {
-        assert!((lit.vertical_lengths()[i] / MM - 38.5).abs() < 1e-9);
-        assert!((lit.diagonal_rest_lengths()[i] / MM - 48.5).abs() < 1e-9);
-        assert!((lit.top_sides()[i] / MM - 45.0).abs() < 1e-9);
+        assert!((lit.vertical_lengths()[i] / M_PER_MM - 38.5).abs() < 1e-9);
+        assert!((lit.diagonal_rest_lengths()[i] / M_PER_MM - 48.5).abs() < 1e-9);
+        assert!((lit.top_sides()[i] / M_PER_MM - 45.0).abs() < 1e-9);
     }
 }
 
@@ -76,19 +76,19 @@ fn t_m3_collapse_three_soft() {
     assert!(m.euler_xyz[0].abs() < 1e-6 && m.euler_xyz[1].abs() < 1e-6);
     assert!(m.d[0].abs() < 1e-8 && m.d[1].abs() < 1e-8);
     assert!((m.euler_xyz[2] - 2.06).abs() < 0.07, "{:?}", m.euler_xyz);
-    assert!(m.d[2] / MM > 3.0 && m.d[2] / MM < 6.0, "{:?}", m.d);
+    assert!(m.d[2] / M_PER_MM > 3.0 && m.d[2] / M_PER_MM < 6.0, "{:?}", m.d);
     // The kinematic C3 branch continued towards plate contact: at b = 1.2 mm the joint
     // planes are 0.14 mm apart and phi is within 0.002 of the contact value
     // 2 asin(a / 2r) = 2.149 (the kinematics closes just before d_z = 0).
     let mut shape = g.rest_shape();
     let rest = g.diagonal_rest_lengths()[0];
     for k in 1..=200 {
-        let b = rest + (1.2 * MM - rest) * k as f64 / 200.0;
+        let b = rest + (1.2 * M_PER_MM - rest) * k as f64 / 200.0;
         shape = g.try_shape(&[b; 3], &shape).expect("fk");
     }
-    let contact_phi = 2.0 * (g.vertical_lengths()[0] / (2.0 * 22.0 * MM)).asin();
+    let contact_phi = 2.0 * (g.vertical_lengths()[0] / (2.0 * 22.0 * M_PER_MM)).asin();
     assert!((contact_phi - 2.149).abs() < 5e-4);
-    assert!(shape.pose.translation.z < 0.2 * MM);
+    assert!(shape.pose.translation.z < 0.2 * M_PER_MM);
     assert!((shape.pose.euler_xyz()[2] - contact_phi).abs() < 0.002, "{:?}", shape.pose.euler_xyz());
 }
 
@@ -99,7 +99,7 @@ fn t_m4_none_soft_and_the_frame_convention() {
     let (_, rest, end) = &finals[0];
     assert_eq!(*end, SweepEnd::Rigid);
     let m = &rest.modules[0];
-    assert!((m.d[2] / MM - 38.5).abs() < 1e-12 && m.d[0].abs() < 1e-15);
+    assert!((m.d[2] / M_PER_MM - 38.5).abs() < 1e-12 && m.d[0].abs() < 1e-15);
     // Frame attached to the joints: phi = twist at rest; aligned frame: phi = 0 (T_m4).
     assert!((m.euler_xyz[2] - 0.1729).abs() < 1e-3);
     let aligned = ModuleGeometry::try_new(&ModuleGeometrySpec::table21(Chirality::Ccw, TopFrame::AlignedAtRest))

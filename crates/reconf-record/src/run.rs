@@ -13,8 +13,8 @@ use std::path::Path;
 
 use reconf_envs::EnvView;
 use reconf_origami::ModuleGeometry;
-use reconf_origami::geometry::MM;
 use reconf_sim::{Routing, Sim};
+use reconf_units::M_PER_MM;
 use serde::Serialize;
 
 use crate::foxglove::{self, Level, Log};
@@ -194,13 +194,16 @@ impl RunRecorder {
             .iter()
             .enumerate()
             .flat_map(|(k, g)| {
-                let mm = |v: &[f64]| v.iter().map(|x| format!("{:.4}", x / MM)).collect::<Vec<_>>().join(",");
+                let mm = |v: &[f64]| v.iter().map(|x| format!("{:.4}", x / M_PER_MM)).collect::<Vec<_>>().join(",");
                 [
                     (format!("module{}.chirality", k + 1), format!("{:?}", g.chirality()).to_lowercase()),
                     (format!("module{}.vertical_mm", k + 1), mm(g.vertical_lengths())),
                     (format!("module{}.diagonal_rest_mm", k + 1), mm(g.diagonal_rest_lengths())),
-                    (format!("module{}.plate_offset_mm", k + 1), format!("{:.4}", g.plate_offset() / MM)),
-                    (format!("module{}.plate_circumradius_mm", k + 1), format!("{:.4}", g.plate_circumradius() / MM)),
+                    (format!("module{}.plate_offset_mm", k + 1), format!("{:.4}", g.plate_offset() / M_PER_MM)),
+                    (
+                        format!("module{}.plate_circumradius_mm", k + 1),
+                        format!("{:.4}", g.plate_circumradius() / M_PER_MM),
+                    ),
                     (format!("module{}.tube_stiffness_nm_per_rad", k + 1), format!("{}", g.tube_stiffness())),
                 ]
             })
@@ -293,8 +296,8 @@ impl RunRecorder {
             };
             self.write_static(t_s, &scene)?;
         }
-        let ee_mm = [0, 1, 2].map(|k| s.end_effector_m[k] / MM);
-        self.write_common(t_s, &s.shapes, ee_mm, s.end_effector_velocity_m_s.norm() / MM)?;
+        let ee_mm = [0, 1, 2].map(|k| s.end_effector_m[k] / M_PER_MM);
+        self.write_common(t_s, &s.shapes, ee_mm, s.end_effector_velocity_m_s.norm() / M_PER_MM)?;
         self.scene.set_poses(s.modules.iter().map(|m| m.pose));
         self.write_transforms(t_s)?;
         let t = seconds_to_ns(t_s);
@@ -304,9 +307,9 @@ impl RunRecorder {
             if config.routing == Routing::Central { [s.central_length_m, 0.0, 0.0] } else { s.tendon_lengths_m };
         let msg = TendonsMsg {
             t_s,
-            command_mm: &s.command_m.map(|v| v / MM)[..count],
-            displacement_mm: &displacement.map(|v| v / MM)[..count],
-            length_mm: &lengths.map(|v| v / MM)[..count],
+            command_mm: &s.command_m.map(|v| v / M_PER_MM)[..count],
+            displacement_mm: &displacement.map(|v| v / M_PER_MM)[..count],
+            length_mm: &lengths.map(|v| v / M_PER_MM)[..count],
             tension_n: &s.tensions_n[..count],
         };
         self.rec.write(self.ch.tendons, t, &msg)?;
@@ -315,7 +318,7 @@ impl RunRecorder {
         self.rec.write(self.ch.modules, t, &msg)?;
         self.rec.write(self.ch.energy, t, &EnergyMsg { t_s, elastic_j: s.energy_j, kinetic_j: s.kinetic_j })?;
         if let Some(c) = self.ch.contacts {
-            self.rec.write(c, t, &ContactsMsg { t_s, count: s.contacts, link_drift_mm: s.link_drift_m / MM })?;
+            self.rec.write(c, t, &ContactsMsg { t_s, count: s.contacts, link_drift_mm: s.link_drift_m / M_PER_MM })?;
         }
         Ok(())
     }
@@ -325,7 +328,7 @@ impl RunRecorder {
         self.b.clear();
         self.c.clear();
         for (diag, svj, e) in modules {
-            self.a.extend(diag.map(|v| v / MM));
+            self.a.extend(diag.map(|v| v / M_PER_MM));
             self.b.extend(svj);
             self.c.push(e);
         }
@@ -353,7 +356,7 @@ impl RunRecorder {
                 t_s,
                 episode: self.episode,
                 stiffness_nm_per_rad: stiffness,
-                goal_mm: view.goal_m.map(|v| v / MM),
+                goal_mm: view.goal_m.map(|v| v / M_PER_MM),
             };
             self.rec.write(c, seconds_to_ns(t_s), &msg)?;
         }
@@ -368,7 +371,7 @@ impl RunRecorder {
     fn record_env_state(&mut self, view: &EnvView<'_>, step: Option<&EnvStepRecord<'_>>) -> Result<()> {
         let t_s = view.time_s + self.offset_s;
         let dt = t_s - self.last_t_s;
-        let ee_mm = view.end_effector_m.map(|v| v / MM);
+        let ee_mm = view.end_effector_m.map(|v| v / M_PER_MM);
         let speed = match step {
             Some(_) if dt > 0.0 => {
                 let prev = self.scene_end_effector_mm();
@@ -382,7 +385,7 @@ impl RunRecorder {
         let t = seconds_to_ns(t_s);
         let count = if self.central { 1 } else { 3 };
         self.d.clear();
-        self.d.extend(view.tendon_m.iter().take(count).map(|v| v / MM));
+        self.d.extend(view.tendon_m.iter().take(count).map(|v| v / M_PER_MM));
         let msg = TendonsMsg {
             t_s,
             command_mm: &self.d,
@@ -408,7 +411,7 @@ impl RunRecorder {
     }
 
     fn scene_end_effector_mm(&self) -> [f64; 3] {
-        self.scene.end_effector().map(|v| v / MM)
+        self.scene.end_effector().map(|v| v / M_PER_MM)
     }
 
     /// Writes the summary and the index and closes the file.

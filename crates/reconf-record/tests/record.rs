@@ -3,12 +3,13 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use reconf_origami::geometry::{MM, alternating_stack};
+use reconf_origami::geometry::alternating_stack;
 use reconf_record::inspect::{export_csv, info};
 use reconf_record::recover::{Item, recover, scan};
 use reconf_record::writer::seconds_to_ns;
 use reconf_record::{Compression, RecordError, Recorder, RecorderOptions, RunInfo, RunRecorder};
 use reconf_sim::{Sim, SimConfig};
+use reconf_units::M_PER_MM;
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("reconf-record-{name}-{}", std::process::id()));
@@ -27,12 +28,12 @@ fn record_sim(path: &std::path::Path, steps: usize, compression: Compression) ->
     let mut rec = RunRecorder::create(path, options, &modules, false, false, &info).expect("create");
     let mut track = Vec::new();
     rec.record_sim(&sim).expect("record");
-    track.push(sim.state().end_effector_m.map(|v| v / MM).into());
+    track.push(sim.state().end_effector_m.map(|v| v / M_PER_MM).into());
     for k in 0..steps {
-        sim.set_command([0.0, 0.0, (k as f64 * 0.5).min(10.0) * MM]).expect("command");
+        sim.set_command([0.0, 0.0, (k as f64 * 0.5).min(10.0) * M_PER_MM]).expect("command");
         sim.control_step().expect("step");
         rec.record_sim(&sim).expect("record");
-        track.push(sim.state().end_effector_m.map(|v| v / MM).into());
+        track.push(sim.state().end_effector_m.map(|v| v / M_PER_MM).into());
     }
     rec.finish().expect("finish");
     track
@@ -106,7 +107,7 @@ fn recover_keeps_a_prefix_at_every_cut_and_always_writes_a_valid_file() {
         RunInfo { source: "test".into(), stack_file: Some(("s.toml".into(), b"x = 1".to_vec())), ..RunInfo::default() };
     let mut rec = RunRecorder::create(&path, options, &modules, false, false, &run).expect("create");
     for k in 0..40 {
-        sim.set_command([0.0, (k as f64 * 0.25) * MM, 0.0]).expect("command");
+        sim.set_command([0.0, (k as f64 * 0.25) * M_PER_MM, 0.0]).expect("command");
         sim.control_step().expect("step");
         rec.record_sim(&sim).expect("record");
     }

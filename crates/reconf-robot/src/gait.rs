@@ -12,6 +12,7 @@ use reconf_control::sim::SimMotor;
 use reconf_control::{Controller, ControllerConfig, Instant};
 use reconf_origami::{CentralTendonSolver, ModuleGeometry, SvjStates};
 use reconf_protocol::{Board, Command, Gait, HeaterMode, N_HEATERS, N_MOTORS, Request};
+use reconf_units::{deg_to_rad, rad_to_deg};
 use serde::Serialize;
 
 use crate::error::{Result, RobotError, invalid};
@@ -109,7 +110,7 @@ impl Layout {
             let modules = leg_modules(leg, file.legs.tube_stiffness_nm_per_rad)?;
             let (m1, m2) = (&modules[0], &modules[1]);
             // Module 1 bent by the file's angle with SVJs 0 and 1 soft, in 0.2 mm steps.
-            let target = file.legs.bend_deg.to_radians();
+            let target = deg_to_rad(file.legs.bend_deg);
             let mut bend = None;
             let mut d = 0.0;
             while d < 0.03 {
@@ -693,7 +694,7 @@ impl Snapshot {
             speed_mm_s: forward * 1e3 / dt,
             cycle_s: dt,
             lateral_drift_mm: lateral * 1e3,
-            heading_change_deg: turn.to_degrees(),
+            heading_change_deg: rad_to_deg(turn),
             motor_energy_j: self.motor_j - from.motor_j,
             heater_energy_j: self.heater_j - from.heater_j,
         }

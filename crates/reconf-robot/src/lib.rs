@@ -25,4 +25,6 @@ pub use error::{Result, RobotError};
 pub use file::RobotFile;
 pub use gait::{CycleReport, GaitReport, GaitRun, Layout, Observation, run_gait, run_gait_observed};
 pub use locomotion::{BaseGait, Locomotion, LocomotionConfig, LocomotionStep};
+/// The simulator's error, which [`RobotError::Sim`] carries.
+pub use reconf_sim::SimError;
 pub use robot::Robot;

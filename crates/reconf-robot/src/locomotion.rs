@@ -26,6 +26,7 @@
 //! (a fall ends the episode); `heading` = -`heading_per_rad` per radian the heading has
 //! turned from the start, every step (0 by default, the task as posed: a gait may then curve).
 
+use reconf_units::deg_to_rad;
 use serde::Deserialize;
 
 use crate::error::{Result, RobotError, invalid};
@@ -216,7 +217,7 @@ impl Locomotion {
         };
         let (start, _) = prepare(&file, &run, &mut |_, _| Ok(()))?;
         let zero_m = [0, 1, 2, 3].map(|i| start.winding_m(i));
-        let fall_cos = c.fall_tilt_deg.to_radians().cos();
+        let fall_cos = deg_to_rad(c.fall_tilt_deg).cos();
         let mut task = Self {
             runner: start.clone(),
             start,

@@ -66,6 +66,12 @@
 //! plate faster than 0.1 m/s, steps take 4 times the substeps (8 and 16 times at three and
 //! four times those), until both are back under half: quiet steps stay cheap.
 //!
+//! # Schedules
+//!
+//! [`schedule`] gives the commands of a run (a script of held rows, a seeded random walk, a
+//! ramp to held displacements) and [`run_observed`] steps a [`Sim`] under one, showing an
+//! observer every control step (it may stop the run).
+//!
 //! # The MuJoCo peer
 //!
 //! [`mjcf::mjcf`] writes the same stack as the thesis's kind of MuJoCo model (links as bodies
@@ -76,11 +82,13 @@ pub mod chain;
 pub mod config;
 pub mod error;
 pub mod mjcf;
+pub mod schedule;
 pub mod sim;
 pub mod state;
 
 pub use chain::{Chain, ChainSpec};
 pub use config::{ModuleMass, Payload, Routing, SimConfig, SolverSettings, TendonDrive};
 pub use error::{Result, SimError};
+pub use schedule::{Observation, RunReport, RunSettings, Schedule, run_observed};
 pub use sim::Sim;
 pub use state::{ModuleState, SimState};

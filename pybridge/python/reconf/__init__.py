@@ -11,6 +11,9 @@ from reconf._native import (
     InfeasibleError,
     InvalidParameterError,
     ReconfError,
+    RecordingError,
+    SimulationError,
+    StateError,
     arm_sequence,
     calibrate,
     energy_landscape,
@@ -24,7 +27,7 @@ from reconf._native import (
 
 __version__ = _native.__version__
 
-# Registers the Gymnasium environments (reconf/OrigamiReach*-v0).
+# Registers the Gymnasium environments (reconf/OrigamiReach*-v0, reconf/QuadrupedLocomotion-v0).
 from reconf import envs  # noqa: E402
 
 __all__ = [
@@ -32,6 +35,9 @@ __all__ = [
     "InfeasibleError",
     "InvalidParameterError",
     "ReconfError",
+    "RecordingError",
+    "SimulationError",
+    "StateError",
     "arm_sequence",
     "calibrate",
     "energy_landscape",

@@ -10,6 +10,16 @@ pub fn cli(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_reconf-cli")).args(args).output().expect("run reconf-cli")
 }
 
+/// What a run printed on stdout, as text.
+pub fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// What a run printed on stderr, as text.
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// Runs a command that must succeed and print one JSON document.
 pub fn json(args: &[&str]) -> Value {
     let out = cli(args);
@@ -29,4 +39,18 @@ pub fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, text).expect("write");
     path
+}
+
+/// `--format json`, for the end of an argument list.
+pub const JSON: &[&str] = &["--format", "json"];
+
+/// The arguments of `solve-shape --tendons three` on `stack` (`["--modules", "2"]`,
+/// `["--stack", path]`, ...) with the SVJ stiffnesses and tendon displacements given, then
+/// `rest` (e.g. [`JSON`]).
+pub fn three_tendons<'a>(stack: &[&'a str], stiffness: &'a str, tendon_mm: &'a str, rest: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["solve-shape"];
+    args.extend_from_slice(stack);
+    args.extend(["--tendons", "three", "--stiffness", stiffness, "--tendon-mm", tendon_mm]);
+    args.extend_from_slice(rest);
+    args
 }

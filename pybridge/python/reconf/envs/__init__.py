@@ -42,7 +42,11 @@ def _register() -> None:
             vector_entry_point="reconf.envs.vector:physics_vector_entry_point",
         )
     if QUADRUPED_ID not in gym.registry:
-        gym.register(id=QUADRUPED_ID, entry_point="reconf.envs.locomotion:QuadrupedLocomotionEnv")
+        gym.register(
+            id=QUADRUPED_ID,
+            entry_point="reconf.envs.locomotion:QuadrupedLocomotionEnv",
+            vector_entry_point="reconf.envs.vector:locomotion_vector_entry_point",
+        )
 
 
 _register()

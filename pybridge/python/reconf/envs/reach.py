@@ -7,7 +7,8 @@ report every reward term in ``info`` (``reward_<term>``, summing to the reward) 
 ``terminated`` (the task ended: success, or a collision in the kinematic task) apart from
 ``truncated`` (the step limit, or a model failure reported as ``info["error"]``).
 
-The design (SVJ stiffness vector, N·m/rad, 3 per module, within 0.4-2.5) is set per episode with
+The design (SVJ stiffness vector, N·m/rad, 3 per module, within
+``reconf.constants.DESIGN_STIFFNESS_RANGE``) is set per episode with
 ``reset(options={"stiffness": [...]})``; without it the episode draws from the environment's
 design distribution (``set_design``; default: every SVJ 1.0 N·m/rad). ``options={"goal_mm": [x,
 y, z]}`` fixes the goal of that episode.
@@ -15,116 +16,23 @@ y, z]}`` fixes the goal of that episode.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from reconf import _native
+from reconf.envs.core import OBS_BOUND, CoreEnv
 
-#: Bound of every observation entry (mm, rad, N·m/rad: all far inside it).
-OBS_BOUND = 1.0e4
-
-__all__ = ["OrigamiReachKinematicEnv", "OrigamiReachPhysicsEnv"]
+__all__ = ["OBS_BOUND", "OrigamiReachKinematicEnv", "OrigamiReachPhysicsEnv"]
 
 
-class _ReachEnv(gym.Env):
-    metadata: dict[str, Any] = {"render_modes": []}
-    _task = ""
-
-    def __init__(self, **settings: Any) -> None:
-        self._settings = dict(settings)
-        self._core = _native.EnvCore(json.dumps({"task": self._task, **settings}))
-        self.observation_names: list[str] = list(self._core.observation_names)
-        self.term_names: list[str] = list(self._core.term_names)
-        n = len(self.observation_names)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (n,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
-        self._seeded = False
-
-    # -- settings and design -------------------------------------------------------------
-    @property
-    def settings(self) -> dict[str, Any]:
-        """The constructor keywords."""
-        return dict(self._settings)
-
-    @property
-    def design_len(self) -> int:
-        """Number of SVJ stiffnesses (3 per module)."""
-        return int(self._core.design_len)
-
-    @property
-    def max_steps(self) -> int:
-        """Step limit of an episode."""
-        return int(self._core.max_steps)
-
-    @property
-    def nominal_goal_mm(self) -> np.ndarray:
-        """The nominal goal, mm."""
-        return np.asarray(self._core.nominal_goal_mm)
-
-    @property
-    def goal_radius_mm(self) -> float:
-        """Radius of the ball goals are drawn from (0: fixed goal), mm."""
-        return float(self._settings.get("goal_radius_mm", 0.0))
-
+class _ReachEnv(CoreEnv):
     @property
     def goal_mm(self) -> np.ndarray:
         """The present episode's goal, mm."""
         return np.asarray(self._core.goal_mm)
 
-    @property
-    def stiffness(self) -> np.ndarray:
-        """The present episode's SVJ stiffnesses, N·m/rad."""
-        return np.asarray(self._core.stiffness)
-
-    def design(self) -> dict[str, np.ndarray]:
-        """The design distribution: ``mean``, ``std`` (N·m/rad) and ``goal_gain`` (n x 3)."""
-        return dict(self._core.design())
-
-    def set_design(self, mean: Any, std: Any, goal_gain: Any = None) -> None:
-        """Draw each later episode's design from N(mean + goal_gain @ x, std^2), clipped to
-        0.4-2.5 N·m/rad, where x is the goal's offset from the nominal goal over the goal
-        radius (zero for a fixed goal)."""
-        g = None if goal_gain is None else np.asarray(goal_gain, dtype=float).ravel().tolist()
-        self._core.set_design(np.asarray(mean, float).tolist(), np.asarray(std, float).tolist(), g)
-
-    # -- gymnasium API -------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        options = dict(options or {})
-        stiffness = options.pop("stiffness", None)
-        goal = options.pop("goal_mm", None)
-        if options:
-            raise ValueError(f"unknown reset options {sorted(options)}: use 'stiffness' and 'goal_mm'")
-        core_seed = None
-        if seed is not None:
-            core_seed = int(seed)
-        elif not self._seeded:
-            core_seed = int(self.np_random.integers(2**63 - 1))
-        self._seeded = True
-        obs = self._core.reset(
-            seed=core_seed,
-            stiffness=None if stiffness is None else np.asarray(stiffness, float).tolist(),
-            goal_mm=None if goal is None else np.asarray(goal, float).tolist(),
-        )
-        info = {"stiffness": self.stiffness, "goal_mm": self.goal_mm}
-        return obs.astype(np.float32), info
-
-    def step(self, action: Any):
-        obs, reward, terminated, truncated, info = self._core.step(np.asarray(action, dtype=np.float64).reshape(3))
-        return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), info
-
-    # -- pickling: the settings, the design and the random stream's seed state -----------
-    def __getstate__(self) -> dict[str, Any]:
-        return {"settings": self._settings, "design": self.design()}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(**state["settings"])
-        d = state["design"]
-        self.set_design(d["mean"], d["std"], d["goal_gain"])
+    def _reset_info(self) -> dict[str, Any]:
+        return {"stiffness": self.stiffness, "goal_mm": self.goal_mm}
 
 
 class OrigamiReachKinematicEnv(_ReachEnv):

@@ -1,7 +1,7 @@
-"""Stable-Baselines3's ``VecEnv`` over the batched Rust reach environments (needs the
-``train`` extra: ``pip install ./pybridge[train]``). Episodes reset in the step that ends
-them; ``infos[i]`` then carries ``terminal_observation``, ``TimeLimit.truncated``,
-``episode`` (``r``, ``l``, ``t``) and the episode's ``design_raw``, ``stiffness`` and
+"""Stable-Baselines3's ``VecEnv`` over the batched Rust environments (needs the ``train``
+extra: ``pip install ./pybridge[train]``). Episodes reset in the step that ends them;
+``infos[i]`` then carries ``terminal_observation``, ``TimeLimit.truncated``, ``episode``
+(``r``, ``l``, ``t``), ``is_success`` and the episode's ``design_raw``, ``stiffness`` and
 ``goal_mm`` for the co-optimisation."""
 
 from __future__ import annotations
@@ -13,37 +13,34 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from reconf.envs.vector import BatchedReach
+from reconf.envs.vector import EPISODE_INFO, STEP_INFO, BatchMixin
 
 __all__ = ["ReconfSB3VecEnv", "make_sb3_vec_env"]
 
-_IDS = {"reconf/OrigamiReachKinematic-v0": "kinematic", "reconf/OrigamiReachPhysics-v0": "physics"}
+_IDS = {"reconf/OrigamiReachKinematic-v0": "kinematic", "reconf/OrigamiReachPhysics-v0": "physics",
+        "reconf/QuadrupedLocomotion-v0": "locomotion"}
 
 
-class ReconfSB3VecEnv(VecEnv):
-    """``num_envs`` reach environments of ``task`` (``"kinematic"`` or ``"physics"``)."""
+def _item(v: Any) -> Any:
+    """One environment's entry of a batch array, as SB3's infos hold it."""
+    return v.copy() if isinstance(v, np.ndarray) else v.item()
+
+
+class ReconfSB3VecEnv(BatchMixin, VecEnv):
+    """``num_envs`` environments of ``task`` (``"kinematic"``, ``"physics"`` or
+    ``"locomotion"``)."""
 
     def __init__(self, task: str, num_envs: int = 1, **settings: Any) -> None:
-        self._b = BatchedReach(task, num_envs, settings)
+        self._init_batch(task, num_envs, settings)
         self.render_mode = None
-        super().__init__(self._b.num_envs, self._b.single_observation_space, self._b.single_action_space)
+        super().__init__(int(num_envs), self.single_observation_space, self.single_action_space)
         self._seed: int | None = None
         self._actions: np.ndarray | None = None
         self._start = time.time()
-        self.observation_names = self._b.observation_names
-        self.nominal_goal_mm = self._b.nominal_goal_mm
-        self.goal_radius_mm = self._b.goal_radius_mm
-
-    # -- design ---------------------------------------------------------------------------
-    def set_design(self, mean: Any, std: Any, goal_gain: Any = None) -> None:
-        self._b.set_design(mean, std, goal_gain)
-
-    def design(self) -> dict[str, np.ndarray]:
-        return self._b.design()
 
     # -- VecEnv ---------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
-        obs = self._b.reset(self._seed, self._options[0] if self._options and self._options[0] else None)
+        obs = self._reset_batch(self._seed, self._options[0] if self._options and self._options[0] else None)
         self._seed = None
         self._reset_options()
         return obs.astype(np.float32)
@@ -53,18 +50,19 @@ class ReconfSB3VecEnv(VecEnv):
 
     def step_wait(self):
         assert self._actions is not None, "step_async() first"
-        d = self._b.step(self._actions)
+        d = self._step_batch(self._actions)
         self._actions = None
         done = d["done"]
+        # Per step the task's measures (success is reported when an episode ends).
+        per_step = {k: src for k, src in STEP_INFO[self._family].items() if k != "is_success"}
+        per_episode = {k: src for k, src in EPISODE_INFO[self._family].items() if k not in ("r", "l")}
         infos: list[dict[str, Any]] = []
-        names = self._b.term_names
         for i in range(self.num_envs):
-            info: dict[str, Any] = {f"reward_{n}": float(d["terms"][i, j]) for j, n in enumerate(names)}
-            info["distance_mm"] = float(d["distance_mm"][i])
+            info: dict[str, Any] = {f"reward_{n}": float(d["terms"][i, j]) for j, n in enumerate(self.term_names)}
+            info.update({k: _item(d[src][i]) for k, src in per_step.items()})
             if d["errors"][i] is not None:
                 info["error"] = d["errors"][i]
             if done[i]:
-                info["is_success"] = bool(d["ep_success"][i])
                 info["terminal_observation"] = d["final_obs"][i].astype(np.float32)
                 info["TimeLimit.truncated"] = bool(d["truncated"][i] and not d["terminated"][i])
                 info["episode"] = {
@@ -72,10 +70,7 @@ class ReconfSB3VecEnv(VecEnv):
                     "l": int(d["ep_length"][i]),
                     "t": round(time.time() - self._start, 6),
                 }
-                info["design_raw"] = d["ep_design_raw"][i].copy()
-                info["stiffness"] = d["ep_stiffness"][i].copy()
-                info["goal_mm"] = d["ep_goal_mm"][i].copy()
-                info["final_distance_mm"] = float(d["ep_final_distance_mm"][i])
+                info.update({k: _item(d[src][i]) for k, src in per_episode.items()})
             infos.append(info)
         return d["obs"].astype(np.float32), d["reward"].astype(np.float32), done.copy(), infos
 
