@@ -4,40 +4,13 @@
 use serde_json::Value;
 
 mod common;
-use common::{cli, floats, json, temp_file};
+use common::{JSON, cli, floats, json, settle_without_gravity, temp_file, three_tendons};
 
 #[test]
 fn settled_state_matches_solve_shape() {
     let s = "0.8,1.5,2.2,1.1,0.6,2.0";
-    let sim = json(&[
-        "simulate",
-        "--modules",
-        "2",
-        "--stiffness",
-        s,
-        "--tendon-mm",
-        "7,2.5,0",
-        "--settle",
-        "--steps",
-        "400",
-        "--gravity",
-        "off",
-        "--format",
-        "json",
-    ]);
-    let kin = json(&[
-        "solve-shape",
-        "--modules",
-        "2",
-        "--tendons",
-        "three",
-        "--stiffness",
-        s,
-        "--tendon-mm",
-        "7,2.5,0",
-        "--format",
-        "json",
-    ]);
+    let sim = json(&settle_without_gravity(&["--modules", "2"], &["--stiffness", s, "--tendon-mm", "7,2.5,0"], "400"));
+    let kin = json(&three_tendons(&["--modules", "2"], s, "7,2.5,0", JSON));
     let fin = &sim["final"];
     assert_eq!(fin["settled"], Value::Bool(true));
     let a = floats(&fin["end_effector_mm"]);
@@ -144,36 +117,11 @@ fn stack_file_obstacles_and_masses_are_used() {
         "[[modules]]\nchirality = \"CW\"\nplate_mass_kg = 0.03\n[[modules]]\nchirality = \"CCW\"\nlink_mass_kg = 0.001\n\
          [[obstacles]]\nkind = \"cylinder\"\ncentre_mm = [-30, 0, 100]\nradius_mm = 10\nhalf_height_mm = 30\n",
     );
-    let v = json(&[
-        "simulate",
-        "--stack",
-        stack.to_str().expect("path"),
-        "--tendon-mm",
-        "30,0,0",
-        "--settle",
-        "--steps",
-        "300",
-        "--gravity",
-        "off",
-        "--format",
-        "json",
-    ]);
+    let v =
+        json(&settle_without_gravity(&["--stack", stack.to_str().expect("path")], &["--tendon-mm", "30,0,0"], "300"));
     let last = v["steps"].as_array().expect("steps").last().expect("row").clone();
     assert!(last["contacts"].as_u64().expect("contacts") > 0);
-    let free = json(&[
-        "simulate",
-        "--modules",
-        "2",
-        "--tendon-mm",
-        "30,0,0",
-        "--settle",
-        "--steps",
-        "300",
-        "--gravity",
-        "off",
-        "--format",
-        "json",
-    ]);
+    let free = json(&settle_without_gravity(&["--modules", "2"], &["--tendon-mm", "30,0,0"], "300"));
     let (a, b) = (floats(&v["final"]["end_effector_mm"]), floats(&free["final"]["end_effector_mm"]));
     assert!((0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt() > 1.0, "deflected by the post: {a:?} vs {b:?}");
     let bad = temp_file("bad.toml", "[[modules]]\nchirality = \"CW\"\nplate_mass_kg = -1\n");
@@ -212,13 +160,10 @@ fn an_unstable_run_exits_1_says_where_and_prints_no_rows() {
 #[test]
 fn the_central_tendon_matches_solve_shape_center() {
     let common = ["--modules", "1", "--tendons", "center", "--soft", "1,0,0", "--stiffness", "0.1", "--tendon-mm", "2"];
-    let mut args = vec!["simulate"];
-    args.extend(common);
-    args.extend(["--settle", "--steps", "300", "--gravity", "off", "--format", "json"]);
-    let sim = json(&args);
+    let sim = json(&settle_without_gravity(&common, &[], "300"));
     let mut args = vec!["solve-shape"];
     args.extend(common);
-    args.extend(["--format", "json"]);
+    args.extend_from_slice(JSON);
     let kin = json(&args);
     let (a, b) = (floats(&sim["final"]["end_effector_mm"]), floats(&kin["end_effector_mm"]));
     let err = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();

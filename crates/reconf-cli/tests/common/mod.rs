@@ -54,3 +54,15 @@ pub fn three_tendons<'a>(stack: &[&'a str], stiffness: &'a str, tendon_mm: &'a s
     args.extend_from_slice(rest);
     args
 }
+
+/// The arguments of `simulate` on `stack` that settle without gravity and print JSON:
+/// `simulate STACK COMMAND --settle --steps STEPS --gravity off --format json`, with
+/// `command` e.g. `["--tendon-mm", "7,2.5,0"]`.
+pub fn settle_without_gravity<'a>(stack: &[&'a str], command: &[&'a str], steps: &'a str) -> Vec<&'a str> {
+    let mut args = vec!["simulate"];
+    args.extend_from_slice(stack);
+    args.extend_from_slice(command);
+    args.extend(["--settle", "--steps", steps, "--gravity", "off"]);
+    args.extend_from_slice(JSON);
+    args
+}
