@@ -151,7 +151,8 @@ def test_stubs_match_the_native_module():
 
     stub = pathlib.Path(reconf.__file__).with_name("_native.pyi").read_text()
     body = ast.parse(stub).body
-    declared = {n.name for n in body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    # Private stub-only bases (``_Task``) type what several classes share; they do not exist at run time.
+    declared = {n.name for n in body if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and not n.name.startswith("_")}
     constants = [n.target.id for n in body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)]
     declared |= {name for name in constants if not name.startswith("_")}
     exported = {name for name in dir(reconf._native) if not name.startswith("_")}
