@@ -79,20 +79,25 @@ pub trait Classify: std::error::Error + Send + Sync + 'static {
 
 /// A library error as the CLI reports it: its message, with its exit code.
 pub fn lib_error<E: Classify>(err: E) -> anyhow::Error {
-    match err.class() {
-        Class::Invalid => invalid(err.to_string()),
-        Class::Infeasible => infeasible(err.to_string()),
-        Class::Runtime => anyhow::Error::new(err),
-    }
+    classified(err, None)
 }
 
 /// A library error about an input file: the file's name, then the error, with its exit code.
 pub fn file_error<E: Classify>(path: &Path, err: E) -> anyhow::Error {
-    let message = format!("{}: {err}", path.display());
+    classified(err, Some(path))
+}
+
+/// The error with its exit code; about a file, its message starts with the file's name.
+fn classified<E: Classify>(err: E, path: Option<&Path>) -> anyhow::Error {
+    let message = match path {
+        Some(path) => format!("{}: {err}", path.display()),
+        None => err.to_string(),
+    };
     match err.class() {
         Class::Invalid => invalid(message),
         Class::Infeasible => infeasible(message),
-        Class::Runtime => anyhow::Error::new(err).context(message),
+        Class::Runtime if path.is_some() => anyhow::Error::new(err).context(message),
+        Class::Runtime => anyhow::Error::new(err),
     }
 }
 

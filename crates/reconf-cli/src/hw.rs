@@ -836,8 +836,7 @@ mod tests {
         // A target past the tendon's travel is refused by the controller: exit code 2.
         let e = run(sim_args(HwCommand::Pull(PullArgs { motor: 0, to_mm: 500.0, speed_mm_s: 10.0, hold_s: 0.0 })))
             .expect_err("out of range");
-        let coded = e.chain().find_map(|c| c.downcast_ref::<errors::Coded>()).map(|c| c.code);
-        assert_eq!(coded, Some(crate::errors::exit::INVALID_INPUT));
+        assert_eq!(errors::exit_code(&e), crate::errors::exit::INVALID_INPUT);
     }
 
     #[test]

@@ -17,7 +17,7 @@ use serde_json::json;
 
 use crate::errors::{interrupted_error, lib_error, read_input};
 use crate::hw::GaitArg;
-use crate::output::{Format, print};
+use crate::output::{Format, print, round};
 use crate::recording::report_recording;
 
 /// `simulate-robot`: run a gait on the simulated quadruped and report each cycle.
@@ -210,7 +210,7 @@ fn render(report: &GaitReport, format: Format, run: &GaitRun, legs: &str) -> Res
             // The report as it is (its cycle objects carry exactly the named keys), plus the
             // settings the run used.
             let mut doc = serde_json::to_value(report)?;
-            let mm = |v_m: f64| (m_to_mm(v_m) * 1e3).round() / 1e3;
+            let mm = |v_m: f64| round(m_to_mm(v_m), 3);
             doc["motor_speed_mm_s"] = json!(mm(speed_m_s));
             doc["displacement_mm"] = json!(mm(displacement_m));
             doc["body_displacement_mm"] = json!(mm(run.body_displacement_m));

@@ -20,7 +20,7 @@ use serde_json::{Value, json};
 
 use crate::errors::{interrupted_error, invalid, lib_error, read_input};
 use crate::origami::{StackArgs, TendonKind, module_json};
-use crate::output::{Format, print};
+use crate::output::{Format, print, r6, round};
 use crate::recording::{catch_interrupt, interrupted, report_recording};
 
 /// Gravity switch.
@@ -132,7 +132,7 @@ impl Row {
     }
 
     fn json(&self) -> Value {
-        let r = round6;
+        let r = r6;
         json!({
             "t_s": r(self.t_s),
             "d1_mm": r(self.command_mm[0]), "d2_mm": r(self.command_mm[1]), "d3_mm": r(self.command_mm[2]),
@@ -147,11 +147,6 @@ impl Row {
 }
 
 const CSV_HEADER: &str = "t_s,d1_mm,d2_mm,d3_mm,l1_mm,l2_mm,l3_mm,ee_x_mm,ee_y_mm,ee_z_mm,ee_speed_mm_s,tension1_n,tension2_n,tension3_n,energy_j,contacts";
-
-/// Rounded to 1e-6 (of its unit) for printing.
-fn round6(v: f64) -> f64 {
-    (v * 1e6).round() / 1e6
-}
 
 /// The end effector's position, mm.
 fn end_effector_mm(state: &SimState) -> [f64; 3] {
@@ -389,11 +384,11 @@ fn recorded_stack_file(args: &SimulateArgs, modules: &[ModuleGeometry]) -> Resul
 fn final_json(state: &SimState, modules: &[ModuleGeometry], settled: bool) -> Value {
     let results = compose_chain(modules, &state.shapes);
     json!({
-        "end_effector_mm": end_effector_mm(state).map(round6),
-        "diagonals_mm": state.modules.iter().flat_map(|m| m.diagonals_m.map(|b| round6(m_to_mm(b)))).collect::<Vec<_>>(),
-        "svj_angles_rad": state.modules.iter().flat_map(|m| m.svj_angles_rad.map(round6)).collect::<Vec<_>>(),
-        "tensions_n": state.tensions_n.map(round6),
-        "energy_j": (state.energy_j * 1e9).round() / 1e9,
+        "end_effector_mm": end_effector_mm(state).map(r6),
+        "diagonals_mm": state.modules.iter().flat_map(|m| m.diagonals_m.map(|b| r6(m_to_mm(b)))).collect::<Vec<_>>(),
+        "svj_angles_rad": state.modules.iter().flat_map(|m| m.svj_angles_rad.map(r6)).collect::<Vec<_>>(),
+        "tensions_n": state.tensions_n.map(r6),
+        "energy_j": round(state.energy_j, 9),
         "settled": settled,
         "link_drift_mm": m_to_mm(state.link_drift_m),
         "modules": results.iter().map(module_json).collect::<Vec<_>>(),
