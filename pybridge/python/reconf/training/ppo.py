@@ -95,7 +95,7 @@ class Request:
 
 
 class Session:
-    """One run from its request to its saved end. Made with :meth:`open` (which refuses bad
+    """One run from its request to its saved end. Made with :meth:`resolve` (which refuses bad
     input before anything is written), then, in order: :meth:`normalise`, :meth:`model`,
     :meth:`callbacks`, :meth:`learn`, :meth:`save_end`."""
 
