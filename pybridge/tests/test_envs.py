@@ -58,11 +58,14 @@ def test_reward_terms_sum_to_the_reward_and_are_named():
                           (PHYSICS_ID, ["distance", "proximity", "velocity", "success", "time"])]:
         env = gym.make(env_id).unwrapped
         env.reset(seed=0)
+        env.action_space.seed(0)  # seeded actions: the same steps every run
         for _ in range(5):
             _, r, term, trunc, info = env.step(env.action_space.sample())
             got = [info[f"reward_{t}"] for t in terms]
             assert r == pytest.approx(sum(got), abs=1e-12)
             assert not trunc
+            if term:  # a collision may end the episode early: nothing to step after it
+                break
 
 
 def test_unknown_settings_and_bad_options_are_refused():
